@@ -1,0 +1,84 @@
+cmake_minimum_required(VERSION 3.16)
+project(hsbc_alignment LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+option(HSBC_NATIVE "Generate code for this machine's CPU (-march=native); turn off for portable binaries" ON)
+if(HSBC_NATIVE)
+  add_compile_options(-march=native)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+find_package(catkin REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(mujoco REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(Threads REQUIRED)
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES hsbc_core hsbc_config
+)
+
+# ---- ROS-free core: Eigen, MuJoCo and the standard library only (checked by scripts/check_core_deps.sh)
+add_library(hsbc_core
+  src/core/thread_pool.cpp
+  src/core/reward_ensemble.cpp
+  src/core/task.cpp
+  src/core/true_rewards.cpp
+  src/core/trajectory.cpp
+  src/core/mppi.cpp
+  src/core/learner.cpp
+  src/core/teacher.cpp
+  src/core/query.cpp
+  src/core/evaluation.cpp
+  src/core/session.cpp
+)
+target_include_directories(hsbc_core PUBLIC include)
+target_link_libraries(hsbc_core PUBLIC Eigen3::Eigen mujoco::mujoco Threads::Threads)
+
+# ---- YAML config loaders (yaml-cpp), outside the core
+add_library(hsbc_config src/config/config_loader.cpp)
+target_include_directories(hsbc_config PUBLIC include)
+target_compile_definitions(hsbc_config PRIVATE HSBC_SOURCE_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
+target_link_libraries(hsbc_config PUBLIC hsbc_core yaml-cpp)
+
+add_executable(hsbc_session src/tools/hsbc_session.cpp)
+target_link_libraries(hsbc_session hsbc_config)
+
+add_executable(hsbc_bench_mppi bench/bench_mppi.cpp)
+target_link_libraries(hsbc_bench_mppi hsbc_config)
+add_executable(hsbc_bench_train bench/bench_train.cpp)
+target_link_libraries(hsbc_bench_train hsbc_config)
+
+install(TARGETS hsbc_core hsbc_config hsbc_session hsbc_bench_mppi hsbc_bench_train
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+install(DIRECTORY config models DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+# ---- tests: gtest tier (no ROS master needed)
+if(CATKIN_ENABLE_TESTING)
+  catkin_add_gtest(test_core_units
+    test/core/test_reward_ensemble.cpp
+    test/core/test_hsbc_rules.cpp
+    test/core/test_teachers.cpp
+    test/core/test_task.cpp
+    test/core/test_config.cpp
+    test/core/test_main.cpp)
+  target_link_libraries(test_core_units hsbc_config)
+  target_compile_definitions(test_core_units PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config"
+                                                     HSBC_SESSION_EXE="$<TARGET_FILE:hsbc_session>")
+  add_dependencies(test_core_units hsbc_session)
+  catkin_add_gtest(test_core_planning
+    test/core/test_mppi.cpp
+    test/core/test_training.cpp
+    test/core/test_closed_loop.cpp
+    test/core/test_main.cpp)
+  target_link_libraries(test_core_planning hsbc_config)
+  target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
+endif()

@@ -1,0 +1,40 @@
+#pragma once
+// Helpers shared by the benchmark programs: machine / commit description for the result files.
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <thread>
+
+namespace hsbc_bench {
+
+inline std::string run_cmd(const char* cmd) {
+  std::string out;
+  if (FILE* p = popen(cmd, "r")) {
+    char buf[256];
+    while (fgets(buf, sizeof buf, p)) out += buf;
+    pclose(p);
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  return out;
+}
+
+inline std::string machine() {
+  std::ifstream f("/proc/cpuinfo");
+  std::string line, model = "unknown CPU";
+  while (std::getline(f, line))
+    if (line.rfind("model name", 0) == 0) {
+      model = line.substr(line.find(':') + 2);
+      break;
+    }
+  return model + ", " + std::to_string(std::thread::hardware_concurrency()) + " hardware threads";
+}
+
+inline std::string commit() {
+  const std::string c = run_cmd("git rev-parse --short HEAD 2>/dev/null");
+  const std::string dirty = run_cmd("git status --porcelain 2>/dev/null | head -1");
+  return (c.empty() ? "unknown" : c) + (dirty.empty() ? "" : " (with uncommitted changes)");
+}
+
+inline std::string today() { return run_cmd("date -u +%Y-%m-%dT%H:%MZ"); }
+
+}  // namespace hsbc_bench

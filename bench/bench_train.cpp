@@ -1,0 +1,116 @@
+// Training benchmark: HSBC training time per round at 10, 100 and 510 stored pairs (batches of 10 from
+// random-policy cartpole segments, labelled by flips:2), with early stopping and with the reference's 500
+// full-history steps.
+//   hsbc_bench_train [task=cartpole] [threads=2] [full=1] [out=bench/results/train_<task>.md]
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <sstream>
+
+#include "bench_common.hpp"
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/learner.hpp"
+#include "hsbc_alignment/core/mppi.hpp"
+#include "hsbc_alignment/core/query.hpp"
+#include "hsbc_alignment/core/teacher.hpp"
+
+int main(int argc, char** argv) {
+  std::map<std::string, std::string> a{{"task", "cartpole"}, {"threads", "2"}, {"full", "1"}, {"out", ""}};
+  for (int i = 1; i < argc; ++i) {
+    std::string s = argv[i];
+    auto eq = s.find('=');
+    if (eq == std::string::npos || !a.count(s.substr(0, eq))) {
+      std::cerr << "usage: hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [out=FILE]\n";
+      return 2;
+    }
+    a[s.substr(0, eq)] = s.substr(eq + 1);
+  }
+  try {
+    const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
+    auto task = std::make_shared<const hsbc::Task>(spec);
+    const int threads = std::stoi(a["threads"]);
+    const bool full = a["full"] == "1";
+    const std::string out = a["out"].empty() ? "bench/results/train_" + spec.name + ".md" : a["out"];
+    auto pool = std::make_shared<hsbc::ThreadPool>(threads);
+    hsbc::MppiPlanner planner(task, pool);
+    // A pool of random-policy segment pairs, labelled by an oracle with exactly 2 flips per batch of 10.
+    hsbc::QuerySettings qs;
+    qs.segment_length = spec.segment_length;
+    hsbc::QueryGenerator gen(qs);
+    hsbc::RewardEnsemble probe(16, task->feature_dim(), 1);
+    hsbc::Rng rng(5);
+    std::vector<hsbc::Query> pool_q;
+    for (int r = 0; pool_q.size() < 520; ++r) {
+      hsbc::RolloutRequest req;
+      req.mode = hsbc::PolicyMode::kRandom;
+      req.length = spec.train_length;
+      req.seed = 100 + r;
+      auto t = std::make_shared<hsbc::Trajectory>(planner.rollout(req));
+      for (auto& q : gen.add_trajectory(t, probe, rng)) pool_q.push_back(std::move(q));
+    }
+    hsbc::Teacher teacher("flips:2", 9);
+    std::vector<hsbc::LabeledQuery> labels;
+    for (size_t b = 0; b + 10 <= pool_q.size(); b += 10) {
+      std::vector<hsbc::Query> batch(pool_q.begin() + b, pool_q.begin() + b + 10);
+      const auto ans = teacher.answer(batch);
+      for (int i = 0; i < 10; ++i) {
+        hsbc::LabeledQuery l;
+        l.query = batch[i];
+        l.query.id = static_cast<int64_t>(b + i);
+        l.answer = ans[i];
+        labels.push_back(l);
+      }
+    }
+    std::ostringstream md;
+    md << "# Training benchmark: " << spec.name << "\n\n"
+       << "commit " << hsbc_bench::commit() << ", " << hsbc_bench::today() << ", " << hsbc_bench::machine() << "\n\n"
+       << "HSBC M=16, gamma=0.2, batches of 10 labelled by flips:2, " << threads
+       << " threads; the ensemble is trained round by round up to the measured round, whose update (training, "
+          "filter, densify) is timed. command: `hsbc_bench_train task="
+       << spec.name << " threads=" << threads << " full=" << (full ? 1 : 0) << "`\n\n"
+       << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
+          "s/round | survivors (early / reference) |\n|---|---|---|---|---|\n";
+    for (int pairs : {10, 100, 510}) {
+      hsbc::HsbcSettings hs;
+      hs.beta = spec.beta;
+      hsbc::HsbcLearner fast(task->feature_dim(), hs, 11, pool);
+      const int batches = pairs / 10;
+      for (int b = 0; b < batches - 1; ++b) {
+        fast.add_batch(std::vector<hsbc::LabeledQuery>(labels.begin() + b * 10, labels.begin() + b * 10 + 10));
+        fast.update(b);
+      }
+      hsbc::HsbcLearner ref = fast;  // same state before the measured round
+      const std::vector<hsbc::LabeledQuery> last(labels.begin() + (batches - 1) * 10, labels.begin() + batches * 10);
+      fast.add_batch(last);
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto us = fast.update(batches - 1);
+      const double t_fast = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::string t_ref = "-", surv_ref = "-";
+      if (full && pairs <= 100) {
+        ref.mutable_settings().early_stop = false;
+        ref.add_batch(last);
+        const auto t1 = std::chrono::steady_clock::now();
+        const auto ur = ref.update(batches - 1);
+        char b[32];
+        std::snprintf(b, sizeof b, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+        t_ref = b;
+        surv_ref = std::to_string(ur.survivors);
+      }
+      char row[256];
+      std::snprintf(row, sizeof row, "| %d | %.3f | %d | %s | %d / %s |\n", pairs, t_fast, us.steps_run, t_ref.c_str(),
+                    us.survivors, surv_ref.c_str());
+      md << row;
+      std::cout << row << std::flush;
+    }
+    md << "\nThe reference trainer is timed at 10 and 100 pairs only (its cost grows with the history: at 510 pairs it "
+          "runs 500 steps over 51,000 states per member).\n";
+    std::cout << md.str();
+    std::ofstream(out) << md.str();
+    std::cout << "wrote " << out << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hsbc_bench_train: error: " << e.what() << "\n";
+    return 1;
+  }
+}

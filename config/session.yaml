@@ -1,0 +1,34 @@
+# The default session of hsbc_session (the README's main job): cartpole, HSBC with gamma 0.2, a teacher that
+# flips exactly 2 of every 10 labels (20 % false labels), the spec's reference settings.
+task: cartpole            # a name under config/tasks/ or a path to a task YAML
+method: hsbc              # hsbc | bt
+teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp
+gamma: 0.2
+seed: 1
+rounds: 51
+threads: 2
+output_dir: sessions/default
+members: 16               # M
+batch_size: 10            # N
+buffer_size: 20
+max_rollouts_per_round: 12
+eval_every: 0             # 0: evaluate after the last round only
+eval_rollouts: 1
+eval_oracle: true
+noise: {start: 0.2, decay: 0.002, floor: 0.02}
+hsbc:
+  kappa: 3
+  mu: 0.75
+  lr: 0.005
+  weight_decay: 0.001
+  max_steps: 500
+  early_stop: true
+  check_every: 10
+  stop_margin: 0.005
+  patience: 0
+  densify_noise: 0.0001
+bt:
+  lr: 0.005
+  weight_decay: 0.001
+  steps: 100
+  minibatch: 64

@@ -1,0 +1,24 @@
+# Planar walker walk (spec: 0.005 s x 5; reward input: joint positions except root x (8), all velocities
+# clipped to +-10 (9), u (6) = 23).
+name: walker
+model_file: ../../models/walker.xml
+timestep: 0.005
+frame_skip: 5
+start:
+  qpos_noise: 0.01
+  qvel_noise: 0.01
+features:
+  - {type: qpos, exclude: [rootx]}
+  - {type: qvel, clip: 10}
+  - {type: ctrl}
+true_reward: walker_walk
+train_length: 150
+eval_length: 500
+segment_length: 50
+train_mppi: {samples: 512, horizon: 25, sigma: 1.0, lambda: 0.01}
+eval_mppi: {samples: 1024, horizon: 30, sigma: 0.75, lambda: 0.01}
+beta: 5
+bt_temperature: 3
+eta: 0.75
+random_rounds: 5
+segment_pairs_per_traj: 2

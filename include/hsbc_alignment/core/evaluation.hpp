@@ -1,0 +1,32 @@
+#pragma once
+// Evaluation: MPPI (eval settings) on the ensemble mean from the task's start states; the score is the ground-truth
+// return summed over the rollout. The oracle is the same planner on the ground-truth reward.
+#include <vector>
+
+#include "hsbc_alignment/core/mppi.hpp"
+
+namespace hsbc {
+
+struct EvalSettings {
+  int rollouts = 1;            // evaluation rollouts averaged (start states seeded by seed + i)
+  int length = 200;            // control steps
+  int pearson_steps = 200;     // Pearson correlation over the first steps
+  MppiSettings mppi;
+  void validate() const;
+};
+
+struct EvalResult {
+  std::vector<double> returns;   // ground-truth return of each rollout
+  std::vector<double> pearson;   // per rollout, between r_bar and the true reward along it (NaN when undefined)
+  double mean_return = 0, std_return = 0, mean_pearson = 0;
+  double seconds = 0;
+};
+
+/// Pearson correlation of two equally long series; NaN when either is constant.
+double pearson(const std::vector<double>& a, const std::vector<double>& b);
+
+/// ensemble == nullptr plans on the true reward (the oracle); Pearson is then against the ensemble `scored` if set.
+EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed,
+                    const RewardEnsemble* scored = nullptr);
+
+}  // namespace hsbc

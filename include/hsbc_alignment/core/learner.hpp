@@ -1,0 +1,135 @@
+#pragma once
+// Reward learners over an ensemble: HSBC (batch cuts with a conservative vote) and the Bradley-Terry baseline.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hsbc_alignment/core/reward_ensemble.hpp"
+#include "hsbc_alignment/core/rng.hpp"
+#include "hsbc_alignment/core/thread_pool.hpp"
+#include "hsbc_alignment/core/trajectory.hpp"
+
+namespace hsbc {
+
+struct HsbcSettings {
+  int members = 16;             // M
+  double gamma = 0.2;           // conservativeness: a member may disagree with N - floor((1-gamma) N) labels per batch
+  double beta = 10.0;           // soft-vote sharpness
+  double kappa = 3.0;
+  double mu = 0.75;
+  double lr = 5e-3;
+  double weight_decay = 1e-3;
+  int max_steps = 500;          // Adam steps per round (the reference always runs all of them)
+  /// Active-set training: every check_every steps a member is re-evaluated on every stored batch; it stops once
+  /// it meets every cut with margin, and until the next check it is trained only on the batches whose cut it
+  /// does not meet with margin (a met cut's surrogate term only pushes toward also agreeing with the labels the
+  /// vote allows to be false). false: the reference's max_steps full-history steps.
+  bool early_stop = true;
+  int check_every = 10;
+  double stop_margin = 0.005;   // a label counts as met only when s*(R0-R1) >= stop_margin (segment-mean units)
+  int patience = 0;             // checks without fewer missing votes before a member is left to the filter (0: never)
+  double densify_noise = 1e-4;
+  void validate() const;
+};
+
+struct BtSettings {
+  int members = 16;
+  double temperature = 10.0;    // P(first) = sigmoid(temperature * (R0 - R1))
+  double lr = 5e-3;
+  double weight_decay = 1e-3;
+  int steps = 100;              // Adam steps per round
+  int minibatch = 64;           // pairs per step (all pairs when fewer)
+  void validate() const;
+};
+
+/// What one update did (per round).
+struct UpdateStats {
+  double loss = 0;              // summed over members, at the end of training
+  int steps_run = 0;            // Adam steps, summed over members
+  int survivors = 0;            // members meeting every cut (HSBC) / members (BT)
+  bool densified = false;
+  double train_seconds = 0;
+};
+
+class PreferenceLearner {
+ public:
+  virtual ~PreferenceLearner() = default;
+  /// Adds one answered batch (FIRST/SECOND cut; EQUAL kept for learners that model ties; SKIP refused).
+  virtual void add_batch(const std::vector<LabeledQuery>& batch) = 0;
+  /// Trains on everything so far (and, for HSBC, filters and densifies).
+  virtual UpdateStats update(int round) = 0;
+  virtual const RewardEnsemble& ensemble() const = 0;
+  virtual RewardEnsemble& mutable_ensemble() = 0;
+  virtual std::string method() const = 0;
+  /// Fraction of the non-tie labels so far whose preferred segment has the higher ensemble-mean return.
+  double label_agreement() const;
+  const std::vector<LabeledQuery>& labels() const { return labels_; }
+  int batches() const { return batches_; }
+
+ protected:
+  std::vector<LabeledQuery> labels_;
+  int batches_ = 0;
+};
+
+/// One stored batch, laid out for batched forward passes: columns [seg0 of pair 0 | seg1 of pair 0 | ...].
+struct PackedBatch {
+  MatrixXf x;                   // d x (2 n L)
+  std::vector<float> sign;      // s_j = +1 when the first segment is preferred, -1 otherwise
+  int length = 0;               // L
+  int cut = 0;                  // c_k = floor((1 - gamma) n)
+  int pairs() const { return static_cast<int>(sign.size()); }
+};
+
+/// floor((1 - gamma) n), robust to the rounding of 1 - gamma.
+int cut_threshold(double gamma, int n);
+/// Hard votes V_k of member m on a batch: labels with s*(R0-R1) >= margin.
+int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin = 0.0);
+/// Segment-return differences R_m(seg0) - R_m(seg1) of member m for every pair of the batch.
+void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, std::vector<float>& out);
+/// The spec's densify step on a survivor mask; returns true when members were replaced.
+bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng);
+
+class HsbcLearner : public PreferenceLearner {
+ public:
+  HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);
+  void add_batch(const std::vector<LabeledQuery>& batch) override;
+  UpdateStats update(int round) override;
+  const RewardEnsemble& ensemble() const override { return ensemble_; }
+  RewardEnsemble& mutable_ensemble() override { return ensemble_; }
+  std::string method() const override { return "hsbc"; }
+
+  /// Surrogate training only (no filtering): exposed for tests comparing the early-stopping trainer to the full one.
+  UpdateStats train(int round);
+  /// Members meeting every stored cut.
+  std::vector<char> survivors() const;
+  const std::vector<PackedBatch>& packed() const { return packed_; }
+  const HsbcSettings& settings() const { return s_; }
+  HsbcSettings& mutable_settings() { return s_; }
+
+ private:
+  double train_member(int m, int round, int& steps);
+  HsbcSettings s_;
+  uint64_t seed_;
+  std::shared_ptr<ThreadPool> pool_;
+  RewardEnsemble ensemble_;
+  std::vector<PackedBatch> packed_;
+};
+
+class BtLearner : public PreferenceLearner {
+ public:
+  BtLearner(int input_dim, const BtSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);
+  void add_batch(const std::vector<LabeledQuery>& batch) override;
+  UpdateStats update(int round) override;
+  const RewardEnsemble& ensemble() const override { return ensemble_; }
+  RewardEnsemble& mutable_ensemble() override { return ensemble_; }
+  std::string method() const override { return "bt"; }
+
+ private:
+  BtSettings s_;
+  uint64_t seed_;
+  std::shared_ptr<ThreadPool> pool_;
+  RewardEnsemble ensemble_;
+  std::vector<int> usable_;  // indices into labels_ of FIRST / SECOND / EQUAL answers
+};
+
+}  // namespace hsbc

@@ -1,0 +1,105 @@
+#pragma once
+// A complete learning session, ROS-free: rollouts -> disagreement queries -> teacher -> batch cut / BT update ->
+// evaluation. One seed makes the whole session reproducible, whatever the thread count.
+#include <functional>
+#include <fstream>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hsbc_alignment/core/evaluation.hpp"
+#include "hsbc_alignment/core/learner.hpp"
+#include "hsbc_alignment/core/mppi.hpp"
+#include "hsbc_alignment/core/query.hpp"
+#include "hsbc_alignment/core/task.hpp"
+#include "hsbc_alignment/core/teacher.hpp"
+
+namespace hsbc {
+
+struct SessionConfig {
+  TaskSpec task;
+  std::string method = "hsbc";        // hsbc | bt
+  std::string teacher = "flips:2";
+  double gamma = 0.2;
+  uint64_t seed = 1;
+  int rounds = 51;
+  int threads = 2;
+  std::string output_dir;             // empty: no files written
+  int members = 16;                   // M
+  int batch_size = 10;                // N
+  int buffer_size = 20;
+  int max_rollouts_per_round = 12;    // then the most-disagreed pairs fill the batch (counted as fallback)
+  int eval_every = 0;                 // evaluate every k rounds (0: only after the last round)
+  int eval_rollouts = 1;
+  bool eval_oracle = true;
+  double noise_start = 0.2, noise_decay = 0.002, noise_floor = 0.02;
+  HsbcSettings hsbc;                  // members, gamma, beta are taken from the fields above / the task
+  BtSettings bt;                      // members, temperature likewise
+  void validate() const;              // throws std::invalid_argument naming the field
+};
+
+struct RoundRecord {
+  int round = 0;
+  bool random_policy = false;
+  int rollouts = 0, unstable_rollouts = 0, dropped_samples = 0;
+  int candidates = 0, fallback = 0;   // pairs above eta / pairs taken below it to fill the batch
+  int asked = 0, answered = 0, skipped = 0, equal = 0, false_labels = 0;
+  int total_labels = 0;
+  int survivors = 0;
+  bool densified = false;
+  int train_steps = 0;
+  double loss = 0, mean_disagreement = 0, label_agreement = 0;
+  double t_rollout = 0, t_query = 0, t_train = 0, t_eval = 0, t_round = 0, eta_seconds = 0;
+  double eval_return = std::numeric_limits<double>::quiet_NaN();
+  double eval_pearson = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct SessionSummary {
+  int rounds = 0, labels = 0;
+  double learned_return = 0, learned_std = 0, pearson = 0;
+  double oracle_return = std::numeric_limits<double>::quiet_NaN();
+  double fraction_of_oracle = std::numeric_limits<double>::quiet_NaN();
+  double wall_seconds = 0;
+  int final_survivors = 0;
+};
+
+class Session {
+ public:
+  explicit Session(const SessionConfig& cfg);
+  /// Runs the next round; returns its record (also appended to rounds.csv when output_dir is set).
+  RoundRecord run_round();
+  /// Runs all remaining rounds and the final evaluation; on_round is called after each round.
+  SessionSummary run(const std::function<void(const RoundRecord&)>& on_round = {});
+  EvalResult evaluate_learned();
+  EvalResult evaluate_oracle();  // cached after the first call
+  const PreferenceLearner& learner() const { return *learner_; }
+  PreferenceLearner& learner() { return *learner_; }
+  const Task& task() const { return *task_; }
+  MppiPlanner& planner() { return *planner_; }
+  const SessionConfig& config() const { return cfg_; }
+  int rounds_done() const { return round_; }
+  static std::string csv_header();
+  static std::string csv_row(const RoundRecord& r);
+
+ private:
+  void write_outputs(const SessionSummary& s);
+  SessionConfig cfg_;
+  std::shared_ptr<const Task> task_;
+  std::shared_ptr<ThreadPool> pool_;
+  std::unique_ptr<MppiPlanner> planner_;
+  std::unique_ptr<PreferenceLearner> learner_;
+  std::unique_ptr<QueryGenerator> qgen_;
+  std::unique_ptr<Teacher> teacher_;
+  Rng rng_;
+  int round_ = 0;
+  long long rollout_counter_ = 0;
+  int64_t next_query_id_ = 0;
+  double elapsed_ = 0;
+  bool have_oracle_ = false;
+  EvalResult oracle_;
+  EvalResult last_eval_;
+  std::ofstream csv_, labels_csv_;
+};
+
+}  // namespace hsbc

@@ -1,0 +1,148 @@
+#pragma once
+// A task: an MJCF model, its timing, start-state distribution, action bounds, reward-input features, an optional
+// ground-truth reward and default planner / session settings. Plain structs; Task binds a spec to a loaded model.
+#include <mujoco/mujoco.h>
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hsbc_alignment/core/rng.hpp"
+
+namespace hsbc {
+
+/// One group of reward-input features. Vocabulary (see docs/features.md):
+///   qpos      joint coordinates of `names` (all joints when empty, minus `exclude`); "joint[a:b]" picks coords
+///   qvel      joint velocities of `names` (as qpos), clipped to +-clip when clip > 0
+///   sincos    sin and cos of the hinge joints in `names`
+///   ctrl      the applied controls (all actuators when `names` is empty)
+///   body_z    world height of the bodies in `names`
+///   body_vel  world linear velocity (x, y, z) of the bodies' centres of mass, clipped when clip > 0
+///   body_upright  z-z entry of the bodies' rotation matrices (1 when upright)
+struct FeatureSpec {
+  std::string type;
+  std::vector<std::string> names;
+  std::vector<std::string> exclude;
+  double clip = 0.0;
+};
+
+/// One start-state assignment: qpos coordinates of a joint (all its coordinates, in order).
+struct JointValue {
+  std::string joint;
+  std::vector<double> values;
+};
+
+struct MppiSettings {
+  int samples = 256;        // K
+  int horizon = 20;         // H, control steps
+  double sigma = 1.0;       // sampling std
+  double lambda = 0.01;     // temperature
+  int samples_per_chunk = 16;  // work unit of the thread pool (fixed: results never depend on thread count)
+  void validate(const std::string& prefix) const;
+};
+
+struct TaskSpec {
+  std::string name;
+  std::string model_file;           // absolute, or relative to the directory of the file that named it
+  double timestep = 0.01;           // overrides the model's option timestep when > 0
+  int frame_skip = 1;               // mj_steps per control step
+  std::string integrator;           // "", "euler", "rk4", "implicit" ("" keeps the model's)
+  bool disable_contacts = false;
+  std::vector<JointValue> start_qpos;  // overrides of qpos0 before noise
+  double start_qpos_noise = 0.0;    // std of Gaussian noise added to every qpos coordinate
+  double start_qvel_noise = 0.0;
+  int settle_steps = 0;             // zero-control mj_steps after the start state is drawn (e.g. lying down)
+  std::vector<FeatureSpec> features;
+  std::string true_reward;          // name in the reward registry; empty when there is no ground truth
+  int train_length = 100;           // control steps of a training rollout
+  int eval_length = 200;            // control steps of an evaluation rollout
+  int segment_length = 50;
+  MppiSettings train_mppi;
+  MppiSettings eval_mppi{512, 25, 0.75, 0.01, 16};
+  double beta = 5.0;                // HSBC surrogate sharpness for this task
+  double bt_temperature = 3.0;      // Bradley-Terry temperature for this task
+  double eta = 0.75;                // disagreement threshold
+  int random_rounds = 5;
+  int segment_pairs_per_traj = 2;
+  void validate() const;            // throws std::invalid_argument naming the field
+};
+
+/// A ground-truth reward r(x, u), bound to a model. Receives data after mj_forward and the applied control.
+using TrueRewardFn = std::function<double(const mjData* d, const double* ctrl)>;
+using TrueRewardFactory = std::function<TrueRewardFn(const mjModel* m)>;
+
+/// Ground-truth rewards are C++ functions registered by name.
+class RewardRegistry {
+ public:
+  static RewardRegistry& instance();
+  void add(const std::string& name, TrueRewardFactory factory);
+  bool has(const std::string& name) const;
+  std::vector<std::string> names() const;
+  /// Throws std::invalid_argument for an unknown name or a model that lacks what the reward needs.
+  TrueRewardFn make(const std::string& name, const mjModel* m) const;
+
+ private:
+  RewardRegistry();
+  std::map<std::string, TrueRewardFactory> factories_;
+};
+
+/// Raises MuJoCo's fatal errors as C++ exceptions (instead of exit()) and silences its warnings to a counter.
+void install_mujoco_handlers();
+
+struct MjModelDeleter {
+  void operator()(mjModel* m) const { mj_deleteModel(m); }
+};
+struct MjDataDeleter {
+  void operator()(mjData* d) const { mj_deleteData(d); }
+};
+using ModelPtr = std::unique_ptr<mjModel, MjModelDeleter>;
+using DataPtr = std::unique_ptr<mjData, MjDataDeleter>;
+
+/// A task bound to its loaded model. Immutable after construction, so it can be shared by threads.
+class Task {
+ public:
+  /// Loads and validates; throws std::invalid_argument naming the field or file that is wrong.
+  explicit Task(const TaskSpec& spec);
+
+  const TaskSpec& spec() const { return spec_; }
+  const mjModel* model() const { return model_.get(); }
+  int feature_dim() const { return feature_dim_; }
+  int nu() const { return model_->nu; }
+  int nq() const { return model_->nq; }
+  int nv() const { return model_->nv; }
+  bool has_true_reward() const { return static_cast<bool>(true_reward_); }
+  std::vector<std::string> feature_names() const { return feature_names_; }
+
+  DataPtr make_data() const;
+  /// Draws a start state (qpos overrides + noise, settle steps) into d, then mj_forward.
+  void reset(mjData* d, Rng& rng) const;
+  /// One control step from the current state x_t with normalised action u_t in [-1,1]^nu (mapped to the
+  /// actuators' ctrl ranges): writes the reward-input features of (x_t, u_t) to features_out (feature_dim
+  /// floats) and the ground-truth reward to true_reward_out (both may be null), then steps frame_skip times.
+  /// The kinematics of x_t are computed inside (mj_step1), so d needs no prior mj_forward. Returns false when
+  /// the simulation went unstable (non-finite state or a MuJoCo bad qpos/qvel/qacc warning).
+  bool step(mjData* d, const double* u, float* features_out, double* true_reward_out) const;
+  /// Features / true reward of d with action u; d must hold fresh kinematics (after mj_forward or mj_step1).
+  void features(const mjData* d, const double* u, float* out) const;
+  double true_reward(const mjData* d, const double* u) const;
+  /// Copies the full simulation state (time, qpos, qvel, act, warm start) from src to dst.
+  void copy_state(const mjData* src, mjData* dst) const;
+
+ private:
+  struct Feature {
+    int kind;
+    std::vector<int> idx;  // qpos/qvel addresses, body ids, actuator ids
+    double clip;
+  };
+  TaskSpec spec_;
+  ModelPtr model_;
+  std::vector<Feature> compiled_;
+  std::vector<std::string> feature_names_;
+  std::vector<double> ctrl_lo_, ctrl_hi_;
+  int feature_dim_ = 0;
+  TrueRewardFn true_reward_;
+};
+
+}  // namespace hsbc

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<package format="2">
+  <name>hsbc_alignment</name>
+  <version>0.1.0</version>
+  <description>
+    Robust reward alignment from noisy human preferences: HSBC (Hypothesis Space Batch Cutting, ICML 2025)
+    with a MuJoCo simulator and an MPPI planner. A ROS-free core library and thin ROS nodes over it.
+  </description>
+  <maintainer email="dev@hsbc-alignment.invalid">hsbc_alignment developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>catkin</buildtool_depend>
+  <build_depend>eigen</build_depend>
+  <build_depend>yaml-cpp</build_depend>
+  <depend>libmujoco-dev</depend>
+  <test_depend>rosunit</test_depend>
+</package>

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Sets everything up, then runs every test: the core-dependency check, the gtest suites (no ROS master) and
+# any rostest suites, through catkin. Exits non-zero on any failure.
+set -uo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+WS="$ROOT/.catkin_ws"
+"$ROOT/scripts/setup.sh" || exit 1
+fail=0
+"$ROOT/scripts/check_core_deps.sh" || fail=1
+cd "$WS"
+rm -rf "$WS/build/test_results"
+catkin_make run_tests -j"$(nproc)" >"$WS/test.log" 2>&1 || true
+grep -E "^\[ *(RUN|OK|FAILED|PASSED|  FAILED) *\]|^\[==========\]|tests? (PASSED|FAILED)|Failure|error:" "$WS/test.log" | grep -vE "^\[ RUN" | tail -80
+if ! catkin_test_results "$WS/build/test_results" --verbose >"$WS/test_results.txt" 2>&1; then fail=1; fi
+tail -5 "$WS/test_results.txt"
+# a run that executed no test is a failure too
+if ! grep -qE "Summary: [1-9][0-9]* tests" "$WS/test_results.txt"; then echo "run_tests: no test ran"; fail=1; fi
+if [ "$fail" -ne 0 ]; then echo "run_tests: FAILED (log: $WS/test.log)"; exit 1; fi
+echo "run_tests: all tests passed"

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Sets everything up on a fresh Debian 12 machine: Debian packages (ROS 1 from Debian, MuJoCo 2.2, Eigen,
+# yaml-cpp, gtest), a catkin workspace in .catkin_ws/ (git-ignored) and a Release build with /usr/bin/python3.
+# Idempotent: a second run only rebuilds what changed.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+WS="$ROOT/.catkin_ws"
+
+PACKAGES=(
+  build-essential cmake git pkg-config
+  catkin ros-core-dev ros-message-generation ros-std-msgs python3-rospy python3-rostest librostest-dev
+  libmujoco-dev libqhull-dev libmujoco-samples
+  libeigen3-dev libyaml-cpp-dev libgtest-dev googletest
+)
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+mkdir -p "$WS/src"
+[ -L "$WS/src/hsbc_alignment" ] || ln -sfn "$ROOT" "$WS/src/hsbc_alignment"
+cd "$WS"
+NATIVE="${HSBC_NATIVE:-ON}"
+catkin_make -DCMAKE_BUILD_TYPE=Release -DPYTHON_EXECUTABLE=/usr/bin/python3 -DHSBC_NATIVE="$NATIVE" -DCATKIN_ENABLE_TESTING=ON \
+  -j"$(nproc)" "$@" >"$WS/build.log" 2>&1 || { tail -60 "$WS/build.log"; echo "setup: build failed (full log: $WS/build.log)"; exit 1; }
+echo "setup: built in $WS (log: $WS/build.log)"

@@ -1,0 +1,270 @@
+#include "hsbc_alignment/config/config_loader.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <set>
+#include <stdexcept>
+
+#ifndef HSBC_SOURCE_CONFIG_DIR
+#define HSBC_SOURCE_CONFIG_DIR "config"
+#endif
+
+namespace hsbc {
+
+namespace {
+
+[[noreturn]] void bad(const std::string& file, const std::string& key, const std::string& what) {
+  throw std::invalid_argument(key + ": " + what + " (in " + file + ")");
+}
+
+std::string dir_of(const std::string& path) {
+  const auto s = path.find_last_of('/');
+  return s == std::string::npos ? "." : path.substr(0, s);
+}
+
+bool file_exists(const std::string& p) {
+  std::ifstream f(p);
+  return static_cast<bool>(f);
+}
+
+YAML::Node load_yaml(const std::string& path) {
+  if (!file_exists(path)) throw std::invalid_argument("config: cannot open '" + path + "'");
+  try {
+    return YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw std::invalid_argument("config: malformed YAML in '" + path + "': " + e.what());
+  }
+}
+
+// Reads the keys of a map one by one, refusing unknown ones.
+class Reader {
+ public:
+  Reader(const YAML::Node& n, std::string file, std::string prefix) : n_(n), file_(std::move(file)), prefix_(std::move(prefix)) {
+    if (n_ && !n_.IsNull() && !n_.IsMap()) bad(file_, prefix_.empty() ? "config" : prefix_, "must be a mapping");
+  }
+  template <class T>
+  void get(const std::string& key, T& out, bool required = false) {
+    seen_.insert(key);
+    const YAML::Node v = n_ ? n_[key] : YAML::Node();
+    if (!v || v.IsNull()) {
+      if (required) bad(file_, full(key), "missing");
+      return;
+    }
+    try {
+      out = v.as<T>();
+    } catch (const YAML::Exception&) {
+      bad(file_, full(key), "has the wrong type ('" + YAML::Dump(v) + "')");
+    }
+  }
+  YAML::Node child(const std::string& key) {
+    seen_.insert(key);
+    return n_ ? n_[key] : YAML::Node();
+  }
+  void finish() {
+    if (!n_ || !n_.IsMap()) return;
+    for (const auto& kv : n_) {
+      const std::string k = kv.first.as<std::string>();
+      if (!seen_.count(k)) bad(file_, full(k), "unknown key");
+    }
+  }
+  std::string full(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
+
+ private:
+  YAML::Node n_;
+  std::string file_, prefix_;
+  std::set<std::string> seen_;
+};
+
+void read_mppi(const YAML::Node& n, const std::string& file, const std::string& prefix, MppiSettings& m) {
+  Reader r(n, file, prefix);
+  r.get("samples", m.samples);
+  r.get("horizon", m.horizon);
+  r.get("sigma", m.sigma);
+  r.get("lambda", m.lambda);
+  r.get("samples_per_chunk", m.samples_per_chunk);
+  r.finish();
+}
+
+TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
+  TaskSpec t;
+  Reader r(root, file, "task");
+  r.get("name", t.name, true);
+  r.get("model_file", t.model_file, true);
+  if (!t.model_file.empty() && t.model_file[0] != '/') t.model_file = dir_of(file) + "/" + t.model_file;
+  r.get("timestep", t.timestep);
+  r.get("frame_skip", t.frame_skip);
+  r.get("integrator", t.integrator);
+  r.get("disable_contacts", t.disable_contacts);
+  {
+    Reader s(r.child("start"), file, "task.start");
+    const YAML::Node q = s.child("qpos");
+    if (q && !q.IsNull()) {
+      if (!q.IsMap()) bad(file, "task.start.qpos", "must map joint names to lists of values");
+      for (const auto& kv : q) {
+        JointValue jv;
+        jv.joint = kv.first.as<std::string>();
+        try {
+          jv.values = kv.second.IsSequence() ? kv.second.as<std::vector<double>>()
+                                             : std::vector<double>{kv.second.as<double>()};
+        } catch (const YAML::Exception&) {
+          bad(file, "task.start.qpos." + jv.joint, "must be a number or a list of numbers");
+        }
+        t.start_qpos.push_back(jv);
+      }
+    }
+    s.get("qpos_noise", t.start_qpos_noise);
+    s.get("qvel_noise", t.start_qvel_noise);
+    s.get("settle_steps", t.settle_steps);
+    s.finish();
+  }
+  const YAML::Node feats = r.child("features");
+  if (!feats || !feats.IsSequence()) bad(file, "task.features", "missing or not a list");
+  for (size_t i = 0; i < feats.size(); ++i) {
+    FeatureSpec f;
+    Reader fr(feats[i], file, "task.features[" + std::to_string(i) + "]");
+    fr.get("type", f.type, true);
+    fr.get("names", f.names);
+    fr.get("exclude", f.exclude);
+    fr.get("clip", f.clip);
+    fr.finish();
+    t.features.push_back(f);
+  }
+  r.get("true_reward", t.true_reward);
+  r.get("train_length", t.train_length);
+  r.get("eval_length", t.eval_length);
+  r.get("segment_length", t.segment_length);
+  read_mppi(r.child("train_mppi"), file, "task.train_mppi", t.train_mppi);
+  read_mppi(r.child("eval_mppi"), file, "task.eval_mppi", t.eval_mppi);
+  r.get("beta", t.beta);
+  r.get("bt_temperature", t.bt_temperature);
+  r.get("eta", t.eta);
+  r.get("random_rounds", t.random_rounds);
+  r.get("segment_pairs_per_traj", t.segment_pairs_per_traj);
+  r.finish();
+  t.validate();
+  return t;
+}
+
+// Applies "a.b.c=value" onto the YAML tree.
+void apply_override(YAML::Node root, const std::string& ov) {
+  const auto eq = ov.find('=');
+  if (eq == std::string::npos || eq == 0) throw std::invalid_argument("override '" + ov + "': expected key=value");
+  const std::string key = ov.substr(0, eq), value = ov.substr(eq + 1);
+  std::vector<std::string> parts;
+  size_t s = 0;
+  for (size_t i = 0; i <= key.size(); ++i)
+    if (i == key.size() || key[i] == '.') {
+      parts.push_back(key.substr(s, i - s));
+      s = i + 1;
+    }
+  YAML::Node cur = root;
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    if (!cur[parts[i]] || !cur[parts[i]].IsMap()) cur[parts[i]] = YAML::Node(YAML::NodeType::Map);
+    cur.reset(cur[parts[i]]);  // rebinds (operator= would overwrite the parent's content)
+  }
+  try {
+    cur[parts.back()] = YAML::Load(value);
+  } catch (const YAML::Exception& e) {
+    throw std::invalid_argument("override '" + ov + "': malformed value: " + e.what());
+  }
+}
+
+}  // namespace
+
+std::string default_config_dir() {
+  const char* env = std::getenv("HSBC_CONFIG_DIR");
+  return env && *env ? std::string(env) : std::string(HSBC_SOURCE_CONFIG_DIR);
+}
+
+TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path); }
+
+std::string resolve_task(const std::string& name_or_path, const std::string& config_dir) {
+  if (name_or_path.find('/') != std::string::npos || name_or_path.find(".yaml") != std::string::npos) {
+    if (!file_exists(name_or_path)) throw std::invalid_argument("task: cannot open task file '" + name_or_path + "'");
+    return name_or_path;
+  }
+  const std::string p = config_dir + "/tasks/" + name_or_path + ".yaml";
+  if (!file_exists(p)) throw std::invalid_argument("task: unknown task '" + name_or_path + "' (no " + p + ")");
+  return p;
+}
+
+SessionConfig load_session(const std::string& path, const std::vector<std::string>& overrides,
+                           const std::string& config_dir) {
+  YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : load_yaml(path);
+  if (!root.IsMap()) throw std::invalid_argument("config: '" + path + "' must be a mapping");
+  for (const auto& ov : overrides) apply_override(root, ov);
+  const std::string file = path.empty() ? "<overrides>" : path;
+  SessionConfig c;
+  Reader r(root, file, "");
+  std::string task = "cartpole";
+  r.get("task", task);
+  const std::string task_file = resolve_task(task, config_dir);
+  c.task = load_task_file(task_file);
+  // Task fields may be overridden from the session: task_overrides.<key> (same keys as the task file).
+  {
+    const YAML::Node to = r.child("task_overrides");
+    if (to && !to.IsNull()) {
+      YAML::Node t = YAML::Clone(YAML::LoadFile(task_file));
+      if (!to.IsMap()) bad(file, "task_overrides", "must be a mapping");
+      for (const auto& kv : to) {
+        const std::string k = kv.first.as<std::string>();
+        if (kv.second.IsMap()) {
+          for (const auto& kv2 : kv.second) t[k][kv2.first.as<std::string>()] = kv2.second;
+        } else {
+          t[k] = kv.second;
+        }
+      }
+      c.task = task_from_node(t, task_file);
+    }
+  }
+  r.get("method", c.method);
+  r.get("teacher", c.teacher);
+  r.get("gamma", c.gamma);
+  r.get("seed", c.seed);
+  r.get("rounds", c.rounds);
+  r.get("threads", c.threads);
+  r.get("output_dir", c.output_dir);
+  r.get("members", c.members);
+  r.get("batch_size", c.batch_size);
+  r.get("buffer_size", c.buffer_size);
+  r.get("max_rollouts_per_round", c.max_rollouts_per_round);
+  r.get("eval_every", c.eval_every);
+  r.get("eval_rollouts", c.eval_rollouts);
+  r.get("eval_oracle", c.eval_oracle);
+  {
+    Reader n(r.child("noise"), file, "noise");
+    n.get("start", c.noise_start);
+    n.get("decay", c.noise_decay);
+    n.get("floor", c.noise_floor);
+    n.finish();
+  }
+  {
+    Reader h(r.child("hsbc"), file, "hsbc");
+    h.get("kappa", c.hsbc.kappa);
+    h.get("mu", c.hsbc.mu);
+    h.get("lr", c.hsbc.lr);
+    h.get("weight_decay", c.hsbc.weight_decay);
+    h.get("max_steps", c.hsbc.max_steps);
+    h.get("early_stop", c.hsbc.early_stop);
+    h.get("check_every", c.hsbc.check_every);
+    h.get("stop_margin", c.hsbc.stop_margin);
+    h.get("patience", c.hsbc.patience);
+    h.get("densify_noise", c.hsbc.densify_noise);
+    h.finish();
+  }
+  {
+    Reader b(r.child("bt"), file, "bt");
+    b.get("lr", c.bt.lr);
+    b.get("weight_decay", c.bt.weight_decay);
+    b.get("steps", c.bt.steps);
+    b.get("minibatch", c.bt.minibatch);
+    b.finish();
+  }
+  r.finish();
+  c.validate();
+  return c;
+}
+
+}  // namespace hsbc

@@ -1,0 +1,74 @@
+#include "hsbc_alignment/core/evaluation.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace hsbc {
+
+void EvalSettings::validate() const {
+  if (rollouts < 1) throw std::invalid_argument("eval.rollouts: must be >= 1");
+  if (length < 1) throw std::invalid_argument("eval.length: must be >= 1");
+  if (pearson_steps < 2) throw std::invalid_argument("eval.pearson_steps: must be >= 2");
+  mppi.validate("eval.mppi");
+}
+
+double pearson(const std::vector<double>& a, const std::vector<double>& b) {
+  const size_t n = std::min(a.size(), b.size());
+  if (n < 2) return std::numeric_limits<double>::quiet_NaN();
+  double ma = 0, mb = 0;
+  for (size_t i = 0; i < n; ++i) ma += a[i], mb += b[i];
+  ma /= n, mb /= n;
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < n; ++i) {
+    sab += (a[i] - ma) * (b[i] - mb);
+    saa += (a[i] - ma) * (a[i] - ma);
+    sbb += (b[i] - mb) * (b[i] - mb);
+  }
+  if (saa <= 0 || sbb <= 0) return std::numeric_limits<double>::quiet_NaN();
+  return sab / std::sqrt(saa * sbb);
+}
+
+EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed,
+                    const RewardEnsemble* scored) {
+  s.validate();
+  if (!planner.task().has_true_reward())
+    throw std::invalid_argument("evaluation: task '" + planner.task().spec().name + "' has no ground-truth reward");
+  const auto t0 = std::chrono::steady_clock::now();
+  EvalResult r;
+  const RewardEnsemble* corr = ensemble ? ensemble : scored;
+  MlpWorkspace ws;
+  for (int i = 0; i < s.rollouts; ++i) {
+    RolloutRequest req;
+    req.mode = PolicyMode::kMppi;
+    req.ensemble = ensemble;
+    req.mppi = s.mppi;
+    req.length = s.length;
+    req.seed = mix_seed(seed, 0x4556414C, static_cast<uint64_t>(i));
+    const Trajectory t = planner.rollout(req);
+    r.returns.push_back(t.true_return());
+    double p = std::numeric_limits<double>::quiet_NaN();
+    if (corr) {
+      const int n = std::min(t.length(), s.pearson_steps);
+      std::vector<float> rb(n);
+      corr->forward_mean(t.features.leftCols(n), ws, rb.data());
+      std::vector<double> a(rb.begin(), rb.end()), b(t.true_reward.begin(), t.true_reward.begin() + n);
+      p = pearson(a, b);
+    }
+    r.pearson.push_back(p);
+  }
+  double sum = 0, sq = 0, ps = 0;
+  int pn = 0;
+  for (double v : r.returns) sum += v;
+  r.mean_return = sum / r.returns.size();
+  for (double v : r.returns) sq += (v - r.mean_return) * (v - r.mean_return);
+  r.std_return = r.returns.size() > 1 ? std::sqrt(sq / (r.returns.size() - 1)) : 0.0;
+  for (double v : r.pearson)
+    if (std::isfinite(v)) ps += v, ++pn;
+  r.mean_pearson = pn ? ps / pn : std::numeric_limits<double>::quiet_NaN();
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+}  // namespace hsbc

@@ -1,0 +1,358 @@
+#include "hsbc_alignment/core/learner.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace hsbc {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+[[noreturn]] void bad(const std::string& field, const std::string& what) {
+  throw std::invalid_argument(field + ": " + what);
+}
+inline double sigmoid(double z) { return z >= 0 ? 1.0 / (1.0 + std::exp(-z)) : std::exp(z) / (1.0 + std::exp(z)); }
+inline double log_sigmoid(double z) { return z >= 0 ? -std::log1p(std::exp(-z)) : z - std::log1p(std::exp(z)); }
+
+// Segment means of a forward pass laid out [seg0 | seg1] per pair.
+void pair_differences(const Eigen::Matrix<float, 1, Eigen::Dynamic>& out, int pairs, int L, std::vector<float>& diff) {
+  diff.resize(pairs);
+  const float inv = 1.f / static_cast<float>(L);
+  for (int j = 0; j < pairs; ++j) {
+    diff[j] = (out.segment(static_cast<Eigen::Index>(2 * j) * L, L).sum() -
+               out.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).sum()) * inv;
+  }
+}
+
+void check_segments(const LabeledQuery& l, int input_dim) {
+  const auto& a = l.query.first.features;
+  const auto& b = l.query.second.features;
+  if (a.rows() != input_dim || b.rows() != input_dim)
+    throw std::invalid_argument("query " + std::to_string(l.query.id) + ": segment feature dimension does not match the ensemble's " +
+                                std::to_string(input_dim));
+  if (a.cols() != b.cols() || a.cols() < 1)
+    throw std::invalid_argument("query " + std::to_string(l.query.id) + ": segments must be non-empty and of equal length");
+}
+}  // namespace
+
+void HsbcSettings::validate() const {
+  if (members < 2) bad("members", "must be >= 2");
+  if (!(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1)");
+  if (!(beta > 0)) bad("hsbc.beta", "must be > 0");
+  if (!(kappa > 0)) bad("hsbc.kappa", "must be > 0");
+  if (!(mu > 0 && mu <= 1)) bad("hsbc.mu", "must be in (0, 1]");
+  if (!(lr > 0)) bad("hsbc.lr", "must be > 0");
+  if (!(weight_decay >= 0)) bad("hsbc.weight_decay", "must be >= 0");
+  if (max_steps < 1) bad("hsbc.max_steps", "must be >= 1");
+  if (check_every < 1) bad("hsbc.check_every", "must be >= 1");
+  if (!(stop_margin >= 0)) bad("hsbc.stop_margin", "must be >= 0");
+  if (patience < 0) bad("hsbc.patience", "must be >= 0 (0 = never give up before max_steps)");
+  if (!(densify_noise >= 0)) bad("hsbc.densify_noise", "must be >= 0");
+}
+
+void BtSettings::validate() const {
+  if (members < 2) bad("members", "must be >= 2");
+  if (!(temperature > 0)) bad("bt.temperature", "must be > 0");
+  if (!(lr > 0)) bad("bt.lr", "must be > 0");
+  if (!(weight_decay >= 0)) bad("bt.weight_decay", "must be >= 0");
+  if (steps < 1) bad("bt.steps", "must be >= 1");
+  if (minibatch < 1) bad("bt.minibatch", "must be >= 1");
+}
+
+double PreferenceLearner::label_agreement() const {
+  const RewardEnsemble& e = ensemble();
+  MlpWorkspace ws;
+  std::vector<float> r;
+  int agree = 0, total = 0;
+  for (const auto& l : labels_) {
+    if (l.answer != Answer::kFirst && l.answer != Answer::kSecond) continue;
+    const int L = l.query.first.length();
+    r.resize(L);
+    e.forward_mean(l.query.first.features, ws, r.data());
+    double r0 = 0;
+    for (float v : r) r0 += v;
+    e.forward_mean(l.query.second.features, ws, r.data());
+    double r1 = 0;
+    for (float v : r) r1 += v;
+    const bool first = r0 > r1;
+    agree += (first == (l.answer == Answer::kFirst)) ? 1 : 0;
+    ++total;
+  }
+  return total ? static_cast<double>(agree) / total : 1.0;
+}
+
+int cut_threshold(double gamma, int n) { return static_cast<int>(std::floor((1.0 - gamma) * n + 1e-9)); }
+
+void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, std::vector<float>& out) {
+  e.forward(m, b.x, ws);
+  pair_differences(ws.out, b.pairs(), b.length, out);
+}
+
+int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin) {
+  std::vector<float> diff;
+  return_differences(e, m, b, ws, diff);
+  int v = 0;
+  for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] >= margin) ? 1 : 0;
+  return v;
+}
+
+bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng) {
+  const int M = e.members();
+  std::vector<int> alive;
+  for (int m = 0; m < M; ++m)
+    if (survives[m]) alive.push_back(m);
+  const int n = static_cast<int>(alive.size());
+  if (n <= 1 || n == M) return false;
+  const int P = e.num_params();
+  const RewardEnsemble old = e;
+  for (int slot = 0; slot < M; ++slot) {
+    const int src = alive[slot % n];
+    float* dst = e.params(slot);
+    std::copy(old.params(src), old.params(src) + P, dst);
+    if (slot >= n)
+      for (int i = 0; i < P; ++i) dst[i] += static_cast<float>(noise * rng.normal());
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- HSBC
+
+HsbcLearner::HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool)
+    : s_(s), seed_(seed), pool_(std::move(pool)) {
+  s_.validate();
+  if (!pool_) pool_ = std::make_shared<ThreadPool>(1);
+  ensemble_ = RewardEnsemble(s_.members, input_dim, mix_seed(seed, 0x48534243));
+}
+
+void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
+  PackedBatch pb;
+  int L = -1;
+  std::vector<const LabeledQuery*> cut;
+  for (const auto& l : batch) {
+    if (l.answer == Answer::kSkip) throw std::invalid_argument("batch: SKIP answers never enter a batch");
+    check_segments(l, ensemble_.input_dim());
+    if (l.answer == Answer::kEqual) continue;
+    if (L < 0) L = l.query.first.length();
+    if (l.query.first.length() != L)
+      throw std::invalid_argument("batch: every segment of a batch must have the same length");
+    cut.push_back(&l);
+  }
+  const int batch_index = cut.empty() ? -1 : batches_;
+  for (const auto& l : batch) {
+    labels_.push_back(l);
+    labels_.back().batch = l.answer == Answer::kEqual ? -1 : batch_index;
+  }
+  if (cut.empty()) return;  // only ties: stored, but they never cut
+  const int n = static_cast<int>(cut.size());
+  pb.length = L;
+  pb.x.resize(ensemble_.input_dim(), static_cast<Eigen::Index>(2 * n) * L);
+  for (int j = 0; j < n; ++j) {
+    pb.x.middleCols(static_cast<Eigen::Index>(2 * j) * L, L) = cut[j]->query.first.features;
+    pb.x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = cut[j]->query.second.features;
+    pb.sign.push_back(cut[j]->answer == Answer::kFirst ? 1.f : -1.f);
+  }
+  pb.cut = cut_threshold(s_.gamma, n);
+  packed_.push_back(std::move(pb));
+  ++batches_;
+}
+
+double HsbcLearner::train_member(int m, int round, int& steps) {
+  (void)round;
+  const int K = static_cast<int>(packed_.size());
+  const int P = ensemble_.num_params();
+  Adam adam(P, s_.lr, s_.weight_decay);
+  AlignedFloats grad(P);
+  MlpWorkspace ws;
+  std::vector<float> diff;
+  Eigen::Matrix<float, 1, Eigen::Dynamic> dout;
+  std::vector<char> active(K, 1);
+  float* theta = ensemble_.params(m);
+  double loss = 0;
+  steps = 0;
+
+  // Loss term and gradient weights of batch k; when want_grad, back-propagates into grad.
+  auto batch_term = [&](int k, bool want_grad) {
+    const PackedBatch& b = packed_[k];
+    return_differences(ensemble_, m, b, ws, diff);
+    double S = 0;
+    for (int j = 0; j < b.pairs(); ++j) S += sigmoid(s_.beta * b.sign[j] * diff[j]);
+    const double z = s_.kappa * (S - s_.mu * b.cut);
+    const double g = -s_.kappa * (1.0 - sigmoid(z));  // dL/dS
+    if (want_grad) {
+      const int L = b.length;
+      dout.resize(1, static_cast<Eigen::Index>(2 * b.pairs()) * L);
+      for (int j = 0; j < b.pairs(); ++j) {
+        const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
+        const double dD = g * s_.beta * b.sign[j] * sj * (1.0 - sj);  // dL/d(R0 - R1)
+        const float per = static_cast<float>(dD / L);
+        dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
+        dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+      }
+      ensemble_.backward(m, b.x, dout, ws, grad.data());
+    }
+    return -log_sigmoid(z);
+  };
+
+  // Votes missing to meet every cut with margin (0: the early-stop test passes), on the current parameters.
+  auto check = [&]() {
+    int missing = 0;
+    loss = 0;
+    for (int k = 0; k < K; ++k) {
+      const PackedBatch& b = packed_[k];
+      loss += batch_term(k, false);
+      int v = 0;
+      for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] >= s_.stop_margin) ? 1 : 0;
+      missing += std::max(0, b.cut - v);
+      active[k] = v < b.cut ? 1 : 0;  // a batch whose cut is met with margin is skipped until the next check
+    }
+    return missing;
+  };
+
+  int best_missing = std::numeric_limits<int>::max(), stale = 0;
+  for (int step = 0; step < s_.max_steps; ++step) {
+    if (s_.early_stop && step % s_.check_every == 0) {
+      const int missing = check();
+      if (missing == 0) return loss;
+      if (missing < best_missing) {
+        best_missing = missing;
+        stale = 0;
+      } else if (s_.patience > 0 && ++stale >= s_.patience) {
+        return loss;  // no progress toward the cuts for `patience` checks: the filter will decide
+      }
+    }
+    std::fill(grad.begin(), grad.end(), 0.f);
+    double l = 0;
+    for (int k = 0; k < K; ++k)
+      if (!s_.early_stop || active[k]) l += batch_term(k, true);
+    if (!s_.early_stop) loss = l;
+    adam.step(theta, grad.data());
+    ++steps;
+  }
+  check();
+  return loss;
+}
+
+UpdateStats HsbcLearner::train(int round) {
+  UpdateStats st;
+  const auto t0 = Clock::now();
+  if (packed_.empty()) {
+    st.survivors = ensemble_.members();
+    return st;
+  }
+  const int M = ensemble_.members();
+  std::vector<double> losses(M, 0.0);
+  std::vector<int> steps(M, 0);
+  pool_->parallel_for(M, [&](int m, int) { losses[m] = train_member(m, round, steps[m]); });
+  for (int m = 0; m < M; ++m) {
+    st.loss += losses[m];
+    st.steps_run += steps[m];
+  }
+  st.train_seconds = seconds_since(t0);
+  return st;
+}
+
+std::vector<char> HsbcLearner::survivors() const {
+  const int M = ensemble_.members();
+  std::vector<char> alive(M, 1);
+  pool_->parallel_for(M, [&](int m, int) {
+    MlpWorkspace ws;
+    for (const auto& b : packed_)
+      if (hard_votes(ensemble_, m, b, ws) < b.cut) {
+        alive[m] = 0;
+        break;
+      }
+  });
+  return alive;
+}
+
+UpdateStats HsbcLearner::update(int round) {
+  UpdateStats st = train(round);
+  const auto alive = survivors();
+  st.survivors = static_cast<int>(std::count(alive.begin(), alive.end(), 1));
+  Rng rng(mix_seed(seed_, 0x44454E53, static_cast<uint64_t>(round)));
+  st.densified = densify(ensemble_, alive, s_.densify_noise, rng);
+  return st;
+}
+
+// ---------------------------------------------------------------- Bradley-Terry
+
+BtLearner::BtLearner(int input_dim, const BtSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool)
+    : s_(s), seed_(seed), pool_(std::move(pool)) {
+  s_.validate();
+  if (!pool_) pool_ = std::make_shared<ThreadPool>(1);
+  ensemble_ = RewardEnsemble(s_.members, input_dim, mix_seed(seed, 0x42544C4E));
+}
+
+void BtLearner::add_batch(const std::vector<LabeledQuery>& batch) {
+  for (const auto& l : batch) {
+    if (l.answer == Answer::kSkip) throw std::invalid_argument("batch: SKIP answers never enter a batch");
+    check_segments(l, ensemble_.input_dim());
+  }
+  for (const auto& l : batch) {
+    labels_.push_back(l);
+    labels_.back().batch = batches_;
+    usable_.push_back(static_cast<int>(labels_.size()) - 1);
+  }
+  ++batches_;
+}
+
+UpdateStats BtLearner::update(int round) {
+  UpdateStats st;
+  const auto t0 = Clock::now();
+  const int M = ensemble_.members();
+  st.survivors = M;
+  if (usable_.empty()) return st;
+  const int n = static_cast<int>(usable_.size());
+  const int B = std::min(n, s_.minibatch);
+  std::vector<double> losses(M, 0.0);
+  pool_->parallel_for(M, [&](int m, int) {
+    const int P = ensemble_.num_params();
+    Adam adam(P, s_.lr, s_.weight_decay);
+    AlignedFloats grad(P);
+    std::vector<float> diff;
+    MlpWorkspace ws;
+    Rng rng(mix_seed(seed_, 0x42544D42, static_cast<uint64_t>(round), static_cast<uint64_t>(m)));
+    std::vector<int> pick(n);
+    for (int i = 0; i < n; ++i) pick[i] = usable_[i];
+    const int L = labels_[usable_[0]].query.first.length();
+    MatrixXf x(ensemble_.input_dim(), static_cast<Eigen::Index>(2 * B) * L);
+    Eigen::Matrix<float, 1, Eigen::Dynamic> dout(1, x.cols());
+    double loss = 0;
+    for (int step = 0; step < s_.steps; ++step) {
+      if (B < n) {  // a fresh random minibatch without replacement
+        for (int i = 0; i < B; ++i) std::swap(pick[i], pick[i + static_cast<int>(rng.below(n - i))]);
+      }
+      for (int j = 0; j < B; ++j) {
+        const auto& q = labels_[pick[j]].query;
+        if (q.first.length() != L) throw std::invalid_argument("bt: every segment must have the same length");
+        x.middleCols(static_cast<Eigen::Index>(2 * j) * L, L) = q.first.features;
+        x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = q.second.features;
+      }
+      ensemble_.forward(m, x, ws);
+      pair_differences(ws.out, B, L, diff);
+      std::fill(grad.begin(), grad.end(), 0.f);
+      loss = 0;
+      for (int j = 0; j < B; ++j) {
+        const Answer a = labels_[pick[j]].answer;
+        const double y = a == Answer::kFirst ? 1.0 : a == Answer::kSecond ? 0.0 : 0.5;
+        const double z = s_.temperature * diff[j];
+        loss -= (y * log_sigmoid(z) + (1 - y) * log_sigmoid(-z)) / B;
+        const float per = static_cast<float>(s_.temperature * (sigmoid(z) - y) / B / L);
+        dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
+        dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+      }
+      ensemble_.backward(m, x, dout, ws, grad.data());
+      adam.step(ensemble_.params(m), grad.data());
+    }
+    losses[m] = loss;
+  });
+  for (double l : losses) st.loss += l;
+  st.steps_run = M * s_.steps;
+  st.train_seconds = seconds_since(t0);
+  return st;
+}
+
+}  // namespace hsbc

@@ -1,0 +1,338 @@
+#include "hsbc_alignment/core/session.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+#include <sys/stat.h>
+
+namespace hsbc {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+[[noreturn]] void bad(const std::string& field, const std::string& what) {
+  throw std::invalid_argument(field + ": " + what);
+}
+void make_dirs(const std::string& path) {
+  std::string cur;
+  std::stringstream ss(path);
+  std::string part;
+  if (!path.empty() && path[0] == '/') cur = "/";
+  while (std::getline(ss, part, '/')) {
+    if (part.empty()) continue;
+    cur += part + "/";
+    if (mkdir(cur.c_str(), 0755) != 0 && errno != EEXIST)
+      throw std::runtime_error("output_dir: cannot create '" + cur + "'");
+  }
+}
+std::string num(double v) {
+  if (!std::isfinite(v)) return std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf");
+  std::ostringstream os;
+  os << std::setprecision(10) << v;
+  return os.str();
+}
+std::string json_num(double v) { return std::isfinite(v) ? num(v) : "null"; }
+std::string json_str(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    if (static_cast<unsigned char>(c) < 0x20) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\u%04x", c);
+      o += b;
+      continue;
+    }
+    o += c;
+  }
+  return o + "\"";
+}
+constexpr uint64_t kRolloutStream = 0x524F4C4C;
+}  // namespace
+
+void SessionConfig::validate() const {
+  task.validate();
+  if (method != "hsbc" && method != "bt") bad("method", "unknown method '" + method + "' (hsbc, bt)");
+  if (members < 2) bad("members", "must be >= 2 (M)");
+  if (batch_size < 1) bad("batch_size", "must be >= 1 (N)");
+  if (!(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1)");
+  if (rounds < 1) bad("rounds", "must be >= 1");
+  if (threads < 1) bad("threads", "must be >= 1");
+  if (buffer_size < 1) bad("buffer_size", "must be >= 1");
+  if (max_rollouts_per_round < 2) bad("max_rollouts_per_round", "must be >= 2");
+  if (eval_every < 0) bad("eval_every", "must be >= 0");
+  if (eval_rollouts < 1) bad("eval_rollouts", "must be >= 1");
+  if (noise_start < 0 || noise_decay < 0 || noise_floor < 0) bad("noise", "start, decay and floor must be >= 0");
+  Teacher probe(teacher, 0);  // throws "teacher: ..." on a bad spec
+  (void)probe;
+  HsbcSettings h = hsbc;
+  h.members = members, h.gamma = gamma, h.beta = task.beta;
+  h.validate();
+  BtSettings b = bt;
+  b.members = members, b.temperature = task.bt_temperature;
+  b.validate();
+}
+
+Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 0x53455353)) {
+  cfg_.validate();
+  task_ = std::make_shared<Task>(cfg_.task);
+  if (!task_->has_true_reward()) bad("task.true_reward", "a synthetic-teacher session needs a ground-truth reward");
+  pool_ = std::make_shared<ThreadPool>(cfg_.threads);
+  planner_ = std::make_unique<MppiPlanner>(task_, pool_);
+  if (cfg_.method == "hsbc") {
+    HsbcSettings h = cfg_.hsbc;
+    h.members = cfg_.members, h.gamma = cfg_.gamma, h.beta = cfg_.task.beta;
+    learner_ = std::make_unique<HsbcLearner>(task_->feature_dim(), h, cfg_.seed, pool_);
+  } else {
+    BtSettings b = cfg_.bt;
+    b.members = cfg_.members, b.temperature = cfg_.task.bt_temperature;
+    learner_ = std::make_unique<BtLearner>(task_->feature_dim(), b, cfg_.seed, pool_);
+  }
+  QuerySettings q;
+  q.buffer_size = cfg_.buffer_size;
+  q.segment_length = cfg_.task.segment_length;
+  q.pairs_per_traj = cfg_.task.segment_pairs_per_traj;
+  q.eta = cfg_.task.eta;
+  qgen_ = std::make_unique<QueryGenerator>(q);
+  teacher_ = std::make_unique<Teacher>(cfg_.teacher, mix_seed(cfg_.seed, 0x54434852));
+  if (!cfg_.output_dir.empty()) {
+    make_dirs(cfg_.output_dir);
+    csv_.open(cfg_.output_dir + "/rounds.csv");
+    labels_csv_.open(cfg_.output_dir + "/labels.csv");
+    if (!csv_ || !labels_csv_) bad("output_dir", "cannot write into '" + cfg_.output_dir + "'");
+    csv_ << csv_header() << '\n' << std::flush;
+    labels_csv_ << "query_id,round,batch,answer,answerer,disagreement,first_seed,first_start,second_seed,second_start,"
+                   "first_true_mean,second_true_mean\n"
+                << std::flush;
+  }
+}
+
+std::string Session::csv_header() {
+  return "round,random_policy,rollouts,unstable_rollouts,dropped_samples,candidates,fallback,asked,answered,skipped,"
+         "equal,false_labels,total_labels,survivors,densified,train_steps,loss,mean_disagreement,label_agreement,"
+         "t_rollout,t_query,t_train,t_eval,t_round,eval_return,eval_pearson";
+}
+
+std::string Session::csv_row(const RoundRecord& r) {
+  std::ostringstream os;
+  os << r.round << ',' << r.random_policy << ',' << r.rollouts << ',' << r.unstable_rollouts << ',' << r.dropped_samples
+     << ',' << r.candidates << ',' << r.fallback << ',' << r.asked << ',' << r.answered << ',' << r.skipped << ','
+     << r.equal << ',' << r.false_labels << ',' << r.total_labels << ',' << r.survivors << ',' << r.densified << ','
+     << r.train_steps << ',' << num(r.loss) << ',' << num(r.mean_disagreement) << ',' << num(r.label_agreement) << ','
+     << num(r.t_rollout) << ',' << num(r.t_query) << ',' << num(r.t_train) << ',' << num(r.t_eval) << ','
+     << num(r.t_round) << ',' << num(r.eval_return) << ',' << num(r.eval_pearson);
+  return os.str();
+}
+
+RoundRecord Session::run_round() {
+  const auto t_start = Clock::now();
+  RoundRecord rec;
+  rec.round = round_;
+  const TaskSpec& ts = cfg_.task;
+  const int N = cfg_.batch_size;
+  rec.random_policy = round_ < ts.random_rounds;
+  const double sigma_n =
+      std::max(cfg_.noise_floor, cfg_.noise_start - cfg_.noise_decay * std::max(0, round_ - ts.random_rounds));
+
+  std::vector<Query> candidates, others;
+  const auto t_roll = Clock::now();
+  double t_query = 0;
+  while (static_cast<int>(candidates.size()) < N && rec.rollouts < cfg_.max_rollouts_per_round) {
+    RolloutRequest req;
+    req.mode = rec.random_policy ? PolicyMode::kRandom : PolicyMode::kMppi;
+    req.ensemble = &learner_->ensemble();
+    req.mppi = ts.train_mppi;
+    req.length = ts.train_length;
+    req.seed = mix_seed(cfg_.seed, kRolloutStream, static_cast<uint64_t>(rollout_counter_));
+    req.exploration_noise = (!rec.random_policy && rollout_counter_ % 2 == 0) ? sigma_n : 0.0;
+    ++rollout_counter_;
+    ++rec.rollouts;
+    auto traj = std::make_shared<Trajectory>(planner_->rollout(req));
+    rec.dropped_samples += traj->dropped_samples;
+    if (traj->unstable || traj->length() < ts.segment_length) {
+      ++rec.unstable_rollouts;
+      continue;
+    }
+    const auto tq = Clock::now();
+    for (auto& q : qgen_->add_trajectory(traj, learner_->ensemble(), rng_)) {
+      if (q.disagreement > ts.eta)
+        candidates.push_back(std::move(q));
+      else
+        others.push_back(std::move(q));
+    }
+    t_query += seconds_since(tq);
+  }
+  rec.t_rollout = seconds_since(t_roll) - t_query;
+  const auto tq = Clock::now();
+  rec.candidates = static_cast<int>(candidates.size());
+  rng_.shuffle(candidates);
+  if (static_cast<int>(candidates.size()) < N) {  // not enough disagreement: take the most-disagreed of the rest
+    std::stable_sort(others.begin(), others.end(),
+                     [](const Query& a, const Query& b) { return a.disagreement > b.disagreement; });
+    for (auto& q : others) {
+      if (static_cast<int>(candidates.size()) >= N + N) break;  // keep a reserve for skipped answers
+      candidates.push_back(std::move(q));
+      ++rec.fallback;
+    }
+  }
+  // Ask N; a skipped query is replaced by the next one (spec decision 3).
+  std::vector<LabeledQuery> batch;
+  size_t next = 0;
+  double dsum = 0;
+  while (static_cast<int>(batch.size()) < N && next < candidates.size()) {
+    std::vector<Query> ask;
+    while (static_cast<int>(ask.size() + batch.size()) < N && next < candidates.size()) {
+      Query q = std::move(candidates[next++]);
+      q.id = next_query_id_++;
+      q.round = round_;
+      ask.push_back(std::move(q));
+    }
+    const auto answers = teacher_->answer(ask);
+    rec.asked += static_cast<int>(ask.size());
+    for (size_t i = 0; i < ask.size(); ++i) {
+      if (answers[i] == Answer::kSkip) {
+        ++rec.skipped;
+        continue;
+      }
+      if (answers[i] == Answer::kEqual) ++rec.equal;
+      const bool truth_first = ask[i].first.mean_true_reward() >= ask[i].second.mean_true_reward();
+      if ((answers[i] == Answer::kFirst && !truth_first) || (answers[i] == Answer::kSecond && truth_first))
+        ++rec.false_labels;
+      dsum += ask[i].disagreement;
+      LabeledQuery l;
+      l.query = std::move(ask[i]);
+      l.answer = answers[i];
+      l.answerer = "teacher:" + cfg_.teacher;
+      batch.push_back(std::move(l));
+    }
+  }
+  rec.answered = static_cast<int>(batch.size());
+  rec.mean_disagreement = batch.empty() ? 0.0 : dsum / batch.size();
+  rec.t_query = t_query + seconds_since(tq);
+  const int first_new = static_cast<int>(learner_->labels().size());
+  if (!batch.empty()) learner_->add_batch(batch);
+  const auto& labels = learner_->labels();
+  for (size_t i = first_new; i < labels.size() && labels_csv_.is_open(); ++i) {
+    const auto& l = labels[i];
+    labels_csv_ << l.query.id << ',' << l.query.round << ',' << l.batch << ',' << answer_name(l.answer) << ','
+                << l.answerer << ',' << num(l.query.disagreement) << ',' << l.query.first.traj_seed << ','
+                << l.query.first.start << ',' << l.query.second.traj_seed << ',' << l.query.second.start << ','
+                << num(l.query.first.mean_true_reward()) << ',' << num(l.query.second.mean_true_reward()) << '\n';
+  }
+  if (labels_csv_.is_open()) labels_csv_.flush();
+
+  const auto tt = Clock::now();
+  const UpdateStats us = learner_->update(round_);
+  rec.t_train = seconds_since(tt);
+  rec.survivors = us.survivors;
+  rec.densified = us.densified;
+  rec.train_steps = us.steps_run;
+  rec.loss = us.loss;
+  rec.label_agreement = learner_->label_agreement();
+  rec.total_labels = static_cast<int>(learner_->labels().size());
+  ++round_;
+  if (cfg_.eval_every > 0 && round_ % cfg_.eval_every == 0 && round_ < cfg_.rounds) {
+    const auto te = Clock::now();
+    const EvalResult e = evaluate_learned();
+    rec.eval_return = e.mean_return;
+    rec.eval_pearson = e.mean_pearson;
+    rec.t_eval = seconds_since(te);
+  }
+  rec.t_round = seconds_since(t_start);
+  elapsed_ += rec.t_round;
+  rec.eta_seconds = elapsed_ / round_ * (cfg_.rounds - round_);
+  if (csv_.is_open()) csv_ << csv_row(rec) << '\n' << std::flush;
+  return rec;
+}
+
+EvalResult Session::evaluate_learned() {
+  EvalSettings s;
+  s.rollouts = cfg_.eval_rollouts;
+  s.length = cfg_.task.eval_length;
+  s.pearson_steps = std::min(200, std::max(2, cfg_.task.eval_length));
+  s.mppi = cfg_.task.eval_mppi;
+  last_eval_ = evaluate(*planner_, &learner_->ensemble(), s, mix_seed(cfg_.seed, 0x4556));
+  return last_eval_;
+}
+
+EvalResult Session::evaluate_oracle() {
+  if (!have_oracle_) {
+    EvalSettings s;
+    s.rollouts = cfg_.eval_rollouts;
+    s.length = cfg_.task.eval_length;
+    s.pearson_steps = std::min(200, std::max(2, cfg_.task.eval_length));
+    s.mppi = cfg_.task.eval_mppi;
+    oracle_ = evaluate(*planner_, nullptr, s, mix_seed(cfg_.seed, 0x4556));
+    have_oracle_ = true;
+  }
+  return oracle_;
+}
+
+SessionSummary Session::run(const std::function<void(const RoundRecord&)>& on_round) {
+  const auto t0 = Clock::now();
+  while (round_ < cfg_.rounds) {
+    const RoundRecord r = run_round();
+    if (on_round) on_round(r);
+  }
+  SessionSummary s;
+  s.rounds = round_;
+  s.labels = static_cast<int>(learner_->labels().size());
+  const EvalResult e = evaluate_learned();
+  s.learned_return = e.mean_return;
+  s.learned_std = e.std_return;
+  s.pearson = e.mean_pearson;
+  if (cfg_.eval_oracle) {
+    const EvalResult o = evaluate_oracle();
+    s.oracle_return = o.mean_return;
+    s.fraction_of_oracle = o.mean_return != 0 ? e.mean_return / o.mean_return : std::numeric_limits<double>::quiet_NaN();
+  }
+  if (auto* h = dynamic_cast<HsbcLearner*>(learner_.get())) {
+    const auto alive = h->survivors();
+    s.final_survivors = static_cast<int>(std::count(alive.begin(), alive.end(), 1));
+  } else {
+    s.final_survivors = cfg_.members;
+  }
+  s.wall_seconds = seconds_since(t0);
+  write_outputs(s);
+  return s;
+}
+
+void Session::write_outputs(const SessionSummary& s) {
+  if (cfg_.output_dir.empty()) return;
+  {
+    const std::string tmp = cfg_.output_dir + "/ensemble.txt.tmp";
+    std::ofstream os(tmp);
+    learner_->ensemble().save(os);
+    os.close();
+    std::rename(tmp.c_str(), (cfg_.output_dir + "/ensemble.txt").c_str());
+  }
+  const std::string tmp = cfg_.output_dir + "/summary.json.tmp";
+  std::ofstream js(tmp);
+  js << "{\n"
+     << "  \"task\": " << json_str(cfg_.task.name) << ",\n"
+     << "  \"method\": " << json_str(cfg_.method) << ",\n"
+     << "  \"teacher\": " << json_str(cfg_.teacher) << ",\n"
+     << "  \"gamma\": " << json_num(cfg_.gamma) << ",\n"
+     << "  \"seed\": " << cfg_.seed << ",\n"
+     << "  \"threads\": " << cfg_.threads << ",\n"
+     << "  \"members\": " << cfg_.members << ",\n"
+     << "  \"batch_size\": " << cfg_.batch_size << ",\n"
+     << "  \"rounds\": " << s.rounds << ",\n"
+     << "  \"labels\": " << s.labels << ",\n"
+     << "  \"eval_rollouts\": " << cfg_.eval_rollouts << ",\n"
+     << "  \"learned_return\": " << json_num(s.learned_return) << ",\n"
+     << "  \"learned_return_std\": " << json_num(s.learned_std) << ",\n"
+     << "  \"oracle_return\": " << json_num(s.oracle_return) << ",\n"
+     << "  \"fraction_of_oracle\": " << json_num(s.fraction_of_oracle) << ",\n"
+     << "  \"pearson\": " << json_num(s.pearson) << ",\n"
+     << "  \"final_survivors\": " << s.final_survivors << ",\n"
+     << "  \"wall_seconds\": " << json_num(s.wall_seconds) << "\n"
+     << "}\n";
+  js.close();
+  std::rename(tmp.c_str(), (cfg_.output_dir + "/summary.json").c_str());
+}
+
+}  // namespace hsbc

@@ -1,0 +1,352 @@
+#include "hsbc_alignment/core/task.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+
+namespace hsbc {
+
+namespace {
+
+enum Kind { kQpos, kQvel, kSinCos, kCtrl, kBodyZ, kBodyVel, kBodyUpright };
+
+const char* kFeatureVocabulary = "qpos, qvel, sincos, ctrl, body_z, body_vel, body_upright";
+
+[[noreturn]] void bad(const std::string& field, const std::string& what) {
+  throw std::invalid_argument(field + ": " + what);
+}
+
+void mujoco_error_handler(const char* msg) { throw std::runtime_error(std::string("MuJoCo error: ") + msg); }
+void mujoco_warning_handler(const char*) {}  // counted in mjData::warning; reported by the callers
+
+int joint_qpos_width(int type) {
+  switch (type) {
+    case mjJNT_FREE: return 7;
+    case mjJNT_BALL: return 4;
+    default: return 1;
+  }
+}
+int joint_dof_width(int type) {
+  switch (type) {
+    case mjJNT_FREE: return 6;
+    case mjJNT_BALL: return 3;
+    default: return 1;
+  }
+}
+
+// "name" or "name[a:b]" (either bound may be omitted) -> name and coordinate range within [0, width).
+void parse_slice(const std::string& item, const std::string& field, std::string& name, int& a, int& b, int width_of_name,
+                 bool has_slice_known) {
+  (void)has_slice_known;
+  const auto open = item.find('[');
+  name = item.substr(0, open);
+  a = 0;
+  b = width_of_name;
+  if (open == std::string::npos) return;
+  const auto close = item.find(']', open);
+  const auto colon = item.find(':', open);
+  if (close == std::string::npos || close != item.size() - 1)
+    bad(field, "malformed coordinate slice '" + item + "' (expected name[a:b])");
+  try {
+    if (colon == std::string::npos || colon > close) {
+      a = std::stoi(item.substr(open + 1, close - open - 1));
+      b = a + 1;
+    } else {
+      const std::string sa = item.substr(open + 1, colon - open - 1), sb = item.substr(colon + 1, close - colon - 1);
+      if (!sa.empty()) a = std::stoi(sa);
+      if (!sb.empty()) b = std::stoi(sb);
+    }
+  } catch (const std::exception&) {
+    bad(field, "malformed coordinate slice '" + item + "'");
+  }
+  if (a < 0 || b > width_of_name || a >= b) bad(field, "coordinate slice '" + item + "' out of range");
+}
+
+}  // namespace
+
+void install_mujoco_handlers() {
+  mju_user_error = mujoco_error_handler;
+  mju_user_warning = mujoco_warning_handler;
+}
+
+void MppiSettings::validate(const std::string& prefix) const {
+  if (samples < 1) bad(prefix + ".samples", "must be >= 1");
+  if (horizon < 1) bad(prefix + ".horizon", "must be >= 1");
+  if (!(sigma >= 0.0) || !std::isfinite(sigma)) bad(prefix + ".sigma", "must be finite and >= 0");
+  if (!(lambda > 0.0) || !std::isfinite(lambda)) bad(prefix + ".lambda", "must be finite and > 0");
+  if (samples_per_chunk < 1) bad(prefix + ".samples_per_chunk", "must be >= 1");
+}
+
+void TaskSpec::validate() const {
+  if (name.empty()) bad("task.name", "must not be empty");
+  if (model_file.empty()) bad("task.model_file", "must not be empty");
+  if (!(timestep >= 0.0) || !std::isfinite(timestep)) bad("task.timestep", "must be finite and >= 0 (0 keeps the model's)");
+  if (frame_skip < 1) bad("task.frame_skip", "must be >= 1");
+  if (!integrator.empty() && integrator != "euler" && integrator != "rk4" && integrator != "implicit")
+    bad("task.integrator", "unknown integrator '" + integrator + "' (euler, rk4, implicit)");
+  if (start_qpos_noise < 0.0) bad("task.start.qpos_noise", "must be >= 0");
+  if (start_qvel_noise < 0.0) bad("task.start.qvel_noise", "must be >= 0");
+  if (settle_steps < 0) bad("task.start.settle_steps", "must be >= 0");
+  if (features.empty()) bad("task.features", "at least one feature group is needed");
+  for (size_t i = 0; i < features.size(); ++i) {
+    const auto& f = features[i];
+    const std::string field = "task.features[" + std::to_string(i) + "]";
+    if (f.type != "qpos" && f.type != "qvel" && f.type != "sincos" && f.type != "ctrl" && f.type != "body_z" &&
+        f.type != "body_vel" && f.type != "body_upright")
+      bad(field + ".type", "unknown feature '" + f.type + "' (known: " + kFeatureVocabulary + ")");
+    if (f.clip < 0.0) bad(field + ".clip", "must be >= 0 (0 = no clipping)");
+    if ((f.type == "sincos" || f.type == "body_z" || f.type == "body_vel" || f.type == "body_upright") && f.names.empty())
+      bad(field + ".names", "feature '" + f.type + "' needs at least one name");
+  }
+  if (segment_length < 2) bad("task.segment_length", "must be >= 2");
+  if (train_length < segment_length) bad("task.train_length", "must be >= segment_length");
+  if (eval_length < 1) bad("task.eval_length", "must be >= 1");
+  train_mppi.validate("task.train_mppi");
+  eval_mppi.validate("task.eval_mppi");
+  if (!(beta > 0.0)) bad("task.beta", "must be > 0");
+  if (!(bt_temperature > 0.0)) bad("task.bt_temperature", "must be > 0");
+  if (!(eta >= 0.0 && eta <= 1.0)) bad("task.eta", "must be in [0, 1]");
+  if (random_rounds < 0) bad("task.random_rounds", "must be >= 0");
+  if (segment_pairs_per_traj < 1) bad("task.segment_pairs_per_traj", "must be >= 1");
+}
+
+Task::Task(const TaskSpec& spec) : spec_(spec) {
+  spec_.validate();
+  install_mujoco_handlers();
+  {
+    std::ifstream probe(spec_.model_file);
+    if (!probe) bad("task.model_file", "cannot open '" + spec_.model_file + "'");
+  }
+  char err[1024] = {0};
+  model_.reset(mj_loadXML(spec_.model_file.c_str(), nullptr, err, sizeof err));
+  if (!model_) bad("task.model_file", "cannot load '" + spec_.model_file + "': " + err);
+  mjModel* m = model_.get();
+  if (m->nu < 1) bad("task.model_file", "'" + spec_.model_file + "' has no actuators");
+  if (spec_.timestep > 0) m->opt.timestep = spec_.timestep;
+  if (spec_.integrator == "euler") m->opt.integrator = mjINT_EULER;
+  if (spec_.integrator == "rk4") m->opt.integrator = mjINT_RK4;
+  if (spec_.integrator == "implicit") m->opt.integrator = mjINT_IMPLICIT;
+  if (spec_.disable_contacts) m->opt.disableflags |= mjDSBL_CONTACT;
+
+  for (int a = 0; a < m->nu; ++a) {
+    if (m->actuator_ctrllimited[a]) {
+      ctrl_lo_.push_back(m->actuator_ctrlrange[2 * a]);
+      ctrl_hi_.push_back(m->actuator_ctrlrange[2 * a + 1]);
+    } else {
+      ctrl_lo_.push_back(-1.0);
+      ctrl_hi_.push_back(1.0);
+    }
+  }
+
+  auto joint_id = [&](const std::string& name, const std::string& field) {
+    const int id = mj_name2id(m, mjOBJ_JOINT, name.c_str());
+    if (id < 0) bad(field, "no joint named '" + name + "' in " + spec_.model_file);
+    return id;
+  };
+  auto body_id = [&](const std::string& name, const std::string& field) {
+    const int id = mj_name2id(m, mjOBJ_BODY, name.c_str());
+    if (id < 0) bad(field, "no body named '" + name + "' in " + spec_.model_file);
+    return id;
+  };
+  auto joint_name = [&](int j) {
+    const char* n = mj_id2name(m, mjOBJ_JOINT, j);
+    return n ? std::string(n) : "joint" + std::to_string(j);
+  };
+
+  for (size_t i = 0; i < spec_.features.size(); ++i) {
+    const auto& f = spec_.features[i];
+    const std::string field = "task.features[" + std::to_string(i) + "].names";
+    Feature c;
+    c.clip = f.clip;
+    if (f.type == "qpos" || f.type == "qvel") {
+      const bool pos = f.type == "qpos";
+      c.kind = pos ? kQpos : kQvel;
+      std::vector<std::string> items = f.names;
+      if (items.empty())
+        for (int j = 0; j < m->njnt; ++j) items.push_back(joint_name(j));
+      for (const auto& ex : f.exclude) joint_id(ex, "task.features[" + std::to_string(i) + "].exclude");
+      for (const auto& item : items) {
+        const std::string base = item.substr(0, item.find('['));
+        if (std::find(f.exclude.begin(), f.exclude.end(), base) != f.exclude.end()) continue;
+        const int j = joint_id(base, field);
+        const int width = pos ? joint_qpos_width(m->jnt_type[j]) : joint_dof_width(m->jnt_type[j]);
+        std::string nm;
+        int a0, b0;
+        parse_slice(item, field, nm, a0, b0, width, true);
+        const int adr = pos ? m->jnt_qposadr[j] : m->jnt_dofadr[j];
+        for (int k = a0; k < b0; ++k) {
+          c.idx.push_back(adr + k);
+          feature_names_.push_back(f.type + ":" + base + (width > 1 ? "[" + std::to_string(k) + "]" : ""));
+        }
+      }
+    } else if (f.type == "sincos") {
+      c.kind = kSinCos;
+      for (const auto& n : f.names) {
+        const int j = joint_id(n, field);
+        if (m->jnt_type[j] != mjJNT_HINGE) bad(field, "joint '" + n + "' is not a hinge (sincos needs hinges)");
+        c.idx.push_back(m->jnt_qposadr[j]);
+        feature_names_.push_back("sin:" + n);
+        feature_names_.push_back("cos:" + n);
+      }
+    } else if (f.type == "ctrl") {
+      c.kind = kCtrl;
+      if (f.names.empty()) {
+        for (int a = 0; a < m->nu; ++a) c.idx.push_back(a);
+      } else {
+        for (const auto& n : f.names) {
+          const int a = mj_name2id(m, mjOBJ_ACTUATOR, n.c_str());
+          if (a < 0) bad(field, "no actuator named '" + n + "' in " + spec_.model_file);
+          c.idx.push_back(a);
+        }
+      }
+      for (int a : c.idx) {
+        const char* n = mj_id2name(m, mjOBJ_ACTUATOR, a);
+        feature_names_.push_back(std::string("ctrl:") + (n ? n : std::to_string(a)));
+      }
+    } else {
+      c.kind = f.type == "body_z" ? kBodyZ : f.type == "body_vel" ? kBodyVel : kBodyUpright;
+      for (const auto& n : f.names) {
+        c.idx.push_back(body_id(n, field));
+        if (c.kind == kBodyVel) {
+          for (const char* ax : {"x", "y", "z"}) feature_names_.push_back("vel_" + std::string(ax) + ":" + n);
+        } else {
+          feature_names_.push_back(f.type + ":" + n);
+        }
+      }
+    }
+    if (c.idx.empty()) bad(field, "feature group '" + f.type + "' selects nothing");
+    compiled_.push_back(std::move(c));
+  }
+  feature_dim_ = static_cast<int>(feature_names_.size());
+
+  for (size_t i = 0; i < spec_.start_qpos.size(); ++i) {
+    const auto& jv = spec_.start_qpos[i];
+    const std::string field = "task.start.qpos[" + std::to_string(i) + "]";
+    const int j = joint_id(jv.joint, field);
+    if (static_cast<int>(jv.values.size()) != joint_qpos_width(m->jnt_type[j]))
+      bad(field, "joint '" + jv.joint + "' needs " + std::to_string(joint_qpos_width(m->jnt_type[j])) + " values");
+  }
+
+  if (!spec_.true_reward.empty()) true_reward_ = RewardRegistry::instance().make(spec_.true_reward, m);
+}
+
+DataPtr Task::make_data() const {
+  DataPtr d(mj_makeData(model_.get()));
+  if (!d) throw std::runtime_error("mj_makeData failed for " + spec_.model_file);
+  return d;
+}
+
+void Task::reset(mjData* d, Rng& rng) const {
+  const mjModel* m = model_.get();
+  mj_resetData(m, d);
+  for (const auto& jv : spec_.start_qpos) {
+    const int j = mj_name2id(m, mjOBJ_JOINT, jv.joint.c_str());
+    for (size_t k = 0; k < jv.values.size(); ++k) d->qpos[m->jnt_qposadr[j] + k] = jv.values[k];
+  }
+  for (int i = 0; i < m->nq; ++i) d->qpos[i] += spec_.start_qpos_noise * rng.normal();
+  for (int i = 0; i < m->nv; ++i) d->qvel[i] = spec_.start_qvel_noise * rng.normal();
+  for (int j = 0; j < m->njnt; ++j) {
+    if (m->jnt_type[j] == mjJNT_FREE || m->jnt_type[j] == mjJNT_BALL) {
+      const int adr = m->jnt_qposadr[j] + (m->jnt_type[j] == mjJNT_FREE ? 3 : 0);
+      mju_normalize4(d->qpos + adr);
+    }
+  }
+  mju_zero(d->ctrl, m->nu);
+  for (int s = 0; s < spec_.settle_steps; ++s) mj_step(m, d);
+  d->time = 0;
+  mj_forward(m, d);
+}
+
+void Task::features(const mjData* d, const double* u, float* out) const {
+  int o = 0;
+  for (const auto& c : compiled_) {
+    switch (c.kind) {
+      case kQpos:
+        for (int a : c.idx) out[o++] = static_cast<float>(d->qpos[a]);
+        break;
+      case kQvel:
+        for (int a : c.idx) {
+          double v = d->qvel[a];
+          if (c.clip > 0) v = std::clamp(v, -c.clip, c.clip);
+          out[o++] = static_cast<float>(v);
+        }
+        break;
+      case kSinCos:
+        for (int a : c.idx) {
+          out[o++] = static_cast<float>(std::sin(d->qpos[a]));
+          out[o++] = static_cast<float>(std::cos(d->qpos[a]));
+        }
+        break;
+      case kCtrl:
+        for (int a : c.idx) out[o++] = static_cast<float>(u[a]);
+        break;
+      case kBodyZ:
+        for (int b : c.idx) out[o++] = static_cast<float>(d->xipos[3 * b + 2]);
+        break;
+      case kBodyVel:
+        for (int b : c.idx) {
+          mjtNum vel[6];
+          mj_objectVelocity(model_.get(), d, mjOBJ_BODY, b, vel, 0);
+          for (int k = 0; k < 3; ++k) {
+            double v = vel[3 + k];
+            if (c.clip > 0) v = std::clamp(v, -c.clip, c.clip);
+            out[o++] = static_cast<float>(v);
+          }
+        }
+        break;
+      case kBodyUpright:
+        for (int b : c.idx) out[o++] = static_cast<float>(d->xmat[9 * b + 8]);
+        break;
+    }
+  }
+}
+
+double Task::true_reward(const mjData* d, const double* u) const {
+  if (!true_reward_) throw std::logic_error("task '" + spec_.name + "' has no ground-truth reward");
+  return true_reward_(d, u);
+}
+
+bool Task::step(mjData* d, const double* u, float* features_out, double* true_reward_out) const {
+  const mjModel* m = model_.get();
+  const int w0 = d->warning[mjWARN_BADQACC].number + d->warning[mjWARN_BADQVEL].number + d->warning[mjWARN_BADQPOS].number;
+  for (int a = 0; a < m->nu; ++a) {
+    const double ua = std::clamp(u[a], -1.0, 1.0);
+    d->ctrl[a] = ctrl_lo_[a] + 0.5 * (ua + 1.0) * (ctrl_hi_[a] - ctrl_lo_[a]);
+  }
+  const bool split = m->opt.integrator != mjINT_RK4;
+  if (split) {
+    mj_step1(m, d);
+  } else {
+    mj_forward(m, d);
+  }
+  if (features_out) features(d, u, features_out);
+  if (true_reward_out) *true_reward_out = true_reward_ ? true_reward_(d, u) : 0.0;
+  if (split) {
+    mj_step2(m, d);
+  } else {
+    mj_step(m, d);
+  }
+  for (int s = 1; s < spec_.frame_skip; ++s) mj_step(m, d);
+  const int w1 = d->warning[mjWARN_BADQACC].number + d->warning[mjWARN_BADQVEL].number + d->warning[mjWARN_BADQPOS].number;
+  if (w1 != w0) return false;
+  for (int i = 0; i < m->nq; ++i)
+    if (!std::isfinite(d->qpos[i])) return false;
+  for (int i = 0; i < m->nv; ++i)
+    if (!std::isfinite(d->qvel[i])) return false;
+  return true;
+}
+
+void Task::copy_state(const mjData* src, mjData* dst) const {
+  const mjModel* m = model_.get();
+  dst->time = src->time;
+  mju_copy(dst->qpos, src->qpos, m->nq);
+  mju_copy(dst->qvel, src->qvel, m->nv);
+  mju_copy(dst->act, src->act, m->na);
+  mju_copy(dst->qacc_warmstart, src->qacc_warmstart, m->nv);
+  mju_copy(dst->ctrl, src->ctrl, m->nu);
+  for (int i = 0; i < mjNWARNING; ++i) dst->warning[i] = src->warning[i];
+}
+
+}  // namespace hsbc

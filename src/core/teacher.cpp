@@ -1,0 +1,120 @@
+#include "hsbc_alignment/core/teacher.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace hsbc {
+
+namespace {
+[[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("teacher: " + what); }
+bool is_labeller(const std::string& k) { return k == "oracle" || k == "stoc" || k == "myopic"; }
+double discounted(const Segment& s, double g) {
+  double sum = 0, w = 1;
+  for (int t = s.length() - 1; t >= 0; --t, w *= g) sum += w * s.true_reward[t];
+  return sum;
+}
+}  // namespace
+
+Teacher::Teacher(const std::string& spec, uint64_t seed) : spec_(spec), rng_(mix_seed(seed, 0x54454143)) {
+  if (spec.empty()) bad("empty teacher specification");
+  std::stringstream ss(spec);
+  std::string item;
+  while (std::getline(ss, item, '+')) {
+    Stage st;
+    const auto colon = item.find(':');
+    st.kind = item.substr(0, colon);
+    const bool has = colon != std::string::npos;
+    if (has) {
+      const std::string p = item.substr(colon + 1);
+      char* end = nullptr;
+      st.param = std::strtod(p.c_str(), &end);
+      if (p.empty() || *end != '\0' || !std::isfinite(st.param)) bad("bad parameter '" + p + "' in '" + item + "'");
+    }
+    auto need = [&](double def) {
+      if (!has) st.param = def;
+    };
+    if (st.kind == "oracle") {
+      if (has) bad("oracle takes no parameter");
+    } else if (st.kind == "stoc") {
+      need(5.0);
+      if (st.param <= 0) bad("stoc:BETA needs BETA > 0");
+    } else if (st.kind == "myopic") {
+      need(0.98);
+      if (st.param <= 0 || st.param > 1) bad("myopic:GAMMA needs GAMMA in (0, 1]");
+    } else if (st.kind == "mistake") {
+      need(0.2);
+      if (st.param < 0 || st.param > 1) bad("mistake:EPS needs EPS in [0, 1]");
+    } else if (st.kind == "flips") {
+      if (!has || st.param < 0 || st.param != std::floor(st.param)) bad("flips:E needs a whole number E >= 0");
+    } else if (st.kind == "equal") {
+      if (!has || st.param < 0) bad("equal:DELTA needs DELTA >= 0");
+    } else if (st.kind == "skip") {
+      if (!has) bad("skip:THRESH needs a threshold");
+    } else {
+      bad("unknown stage '" + st.kind + "' (known: oracle, stoc, myopic, mistake, flips, equal, skip)");
+    }
+    if (!stages_.empty() && is_labeller(st.kind)) bad("labeller '" + st.kind + "' must come first");
+    if (stages_.empty() && !is_labeller(st.kind)) stages_.push_back(Stage{"oracle", 0});
+    stages_.push_back(st);
+  }
+}
+
+std::vector<Answer> Teacher::answer(const std::vector<Query>& batch) {
+  std::vector<const Query*> p;
+  for (const auto& q : batch) p.push_back(&q);
+  return answer(p);
+}
+
+std::vector<Answer> Teacher::answer(const std::vector<const Query*>& batch) {
+  const size_t n = batch.size();
+  std::vector<Answer> out(n, Answer::kFirst);
+  std::vector<double> r0(n), r1(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (batch[i]->first.true_reward.size() != static_cast<size_t>(batch[i]->first.length()) ||
+        batch[i]->second.true_reward.size() != static_cast<size_t>(batch[i]->second.length()))
+      bad("query " + std::to_string(batch[i]->id) + " has no ground-truth rewards to answer from");
+    r0[i] = batch[i]->first.mean_true_reward();
+    r1[i] = batch[i]->second.mean_true_reward();
+  }
+  auto flip = [](Answer& a) {
+    if (a == Answer::kFirst)
+      a = Answer::kSecond;
+    else if (a == Answer::kSecond)
+      a = Answer::kFirst;
+  };
+  for (const auto& st : stages_) {
+    if (st.kind == "oracle") {
+      for (size_t i = 0; i < n; ++i) out[i] = r0[i] >= r1[i] ? Answer::kFirst : Answer::kSecond;
+    } else if (st.kind == "stoc") {
+      for (size_t i = 0; i < n; ++i) {
+        const double z = st.param * (r0[i] - r1[i]);
+        const double p = 1.0 / (1.0 + std::exp(-z));
+        out[i] = rng_.bernoulli(p) ? Answer::kFirst : Answer::kSecond;
+      }
+    } else if (st.kind == "myopic") {
+      for (size_t i = 0; i < n; ++i)
+        out[i] = discounted(batch[i]->first, st.param) >= discounted(batch[i]->second, st.param) ? Answer::kFirst
+                                                                                                 : Answer::kSecond;
+    } else if (st.kind == "mistake") {
+      for (size_t i = 0; i < n; ++i)
+        if (rng_.bernoulli(st.param)) flip(out[i]);
+    } else if (st.kind == "flips") {
+      std::vector<size_t> idx;
+      for (size_t i = 0; i < n; ++i)
+        if (out[i] == Answer::kFirst || out[i] == Answer::kSecond) idx.push_back(i);
+      const size_t e = std::min(idx.size(), static_cast<size_t>(st.param));
+      for (size_t i = 0; i < e; ++i) std::swap(idx[i], idx[i + rng_.below(idx.size() - i)]);
+      for (size_t i = 0; i < e; ++i) flip(out[idx[i]]);
+    } else if (st.kind == "equal") {
+      for (size_t i = 0; i < n; ++i)
+        if (out[i] != Answer::kSkip && std::abs(r0[i] - r1[i]) < st.param) out[i] = Answer::kEqual;
+    } else if (st.kind == "skip") {
+      for (size_t i = 0; i < n; ++i)
+        if (r0[i] < st.param && r1[i] < st.param) out[i] = Answer::kSkip;
+    }
+  }
+  return out;
+}
+
+}  // namespace hsbc

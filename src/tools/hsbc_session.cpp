@@ -1,0 +1,80 @@
+// hsbc_session: a complete learning session without ROS.
+//   hsbc_session [--config FILE] [key=value ...]
+// Keys as in config/session.yaml (task, method, teacher, gamma, seed, rounds, threads, output_dir, ...).
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/session.hpp"
+
+namespace {
+void usage() {
+  std::cerr << "usage: hsbc_session [--config FILE] [key=value ...]\n"
+               "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
+               "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
+               "  teachers: oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E +equal:DELTA +skip:THRESH\n";
+}
+std::string fmt_time(double s) {
+  char b[32];
+  if (s >= 60)
+    std::snprintf(b, sizeof b, "%dm%02ds", static_cast<int>(s) / 60, static_cast<int>(s) % 60);
+  else
+    std::snprintf(b, sizeof b, "%.1fs", s);
+  return b;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config;
+  std::vector<std::string> overrides;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      usage();
+      return 0;
+    } else if (a == "--config") {
+      if (i + 1 >= argc) {
+        std::cerr << "hsbc_session: --config needs a file\n";
+        return 2;
+      }
+      config = argv[++i];
+    } else if (a.find('=') != std::string::npos) {
+      overrides.push_back(a);
+    } else {
+      std::cerr << "hsbc_session: unexpected argument '" << a << "'\n";
+      usage();
+      return 2;
+    }
+  }
+  try {
+    const hsbc::SessionConfig cfg = hsbc::load_session(config, overrides, hsbc::default_config_dir());
+    hsbc::Session session(cfg);
+    std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%.3g seed=%llu rounds=%d threads=%d M=%d N=%d\n",
+                cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma,
+                static_cast<unsigned long long>(cfg.seed), cfg.rounds, cfg.threads, cfg.members, cfg.batch_size);
+    std::fflush(stdout);
+    const auto summary = session.run([&](const hsbc::RoundRecord& r) {
+      std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %d) survivors %2d/%d disagree %.2f "
+                  "agree %.3f | rollouts %d (%.1fs) query %.2fs train %.2fs (%d steps)%s | eta %s\n",
+                  r.round + 1, cfg.rounds, r.random_policy ? "rand" : "mppi", r.answered, r.total_labels, r.skipped,
+                  r.false_labels, r.survivors, cfg.members, r.mean_disagreement, r.label_agreement, r.rollouts,
+                  r.t_rollout, r.t_query, r.t_train, r.train_steps,
+                  std::isfinite(r.eval_return) ? (" eval " + std::to_string(r.eval_return)).c_str() : "",
+                  fmt_time(r.eta_seconds).c_str());
+      std::fflush(stdout);
+    });
+    std::printf("final: learned return %.1f, oracle %.1f, fraction %.3f, pearson %.3f, survivors %d, labels %d, wall %s\n",
+                summary.learned_return, summary.oracle_return, summary.fraction_of_oracle, summary.pearson,
+                summary.final_survivors, summary.labels, fmt_time(summary.wall_seconds).c_str());
+    if (!cfg.output_dir.empty()) std::printf("wrote %s/{rounds.csv,labels.csv,summary.json,ensemble.txt}\n", cfg.output_dir.c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hsbc_session: error: " << e.what() << "\n";
+    return 1;
+  }
+}

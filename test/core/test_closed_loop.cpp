@@ -1,0 +1,76 @@
+// Closed loop on cartpole with small settings: the learned reward's planner beats the random policy by a wide
+// margin; the same seed reproduces the session whatever the thread count.
+#include <gtest/gtest.h>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/session.hpp"
+
+using namespace hsbc;
+
+namespace {
+SessionConfig small(int threads, const std::string& teacher, double gamma) {
+  const std::string dir = HSBC_TEST_CONFIG_DIR;
+  SessionConfig c = load_session(dir + "/session.yaml", {}, dir);
+  c.threads = threads;
+  c.output_dir.clear();
+  c.teacher = teacher;
+  c.gamma = gamma;
+  c.members = 8;
+  c.rounds = 10;
+  c.max_rollouts_per_round = 4;
+  c.task.random_rounds = 3;
+  c.task.train_mppi.samples = 128;  // the planner needs about a one-second horizon to swing up
+  c.task.train_mppi.horizon = 20;
+  c.task.eval_mppi = c.task.train_mppi;
+  c.task.eval_mppi.samples = 256;
+  c.task.eval_mppi.sigma = 0.75;
+  c.seed = 3;
+  return c;
+}
+}  // namespace
+
+TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
+  SessionConfig c = small(2, "flips:1", 0.2);
+  c.eval_oracle = false;
+  Session s(c);
+  const SessionSummary sum = s.run();
+  EXPECT_EQ(sum.rounds, 10);
+  EXPECT_EQ(sum.labels, 100);
+  // the random policy's return from the same start states
+  MppiPlanner& p = s.planner();
+  double random_return = 0;
+  for (int i = 0; i < 3; ++i) {
+    RolloutRequest r;
+    r.mode = PolicyMode::kRandom;
+    r.length = s.config().task.eval_length;
+    r.seed = 1000 + i;
+    random_return += p.rollout(r).true_return() / 3;
+  }
+  EXPECT_GT(sum.learned_return, 3 * random_return) << "random " << random_return;
+  EXPECT_GT(sum.learned_return, 40.0);  // the oracle planner with these settings gets about 134
+}
+
+TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
+  SessionConfig c = small(1, "mistake:0.2", 0.2);
+  c.rounds = 5;
+  c.task.random_rounds = 3;
+  c.eval_oracle = false;
+  c.task.eval_length = 20;
+  c.task.train_length = 60;
+  c.max_rollouts_per_round = 3;
+  Session a(c);
+  c.threads = 2;
+  Session b(c);
+  for (int r = 0; r < 5; ++r) {
+    const RoundRecord ra = a.run_round(), rb = b.run_round();
+    EXPECT_EQ(ra.survivors, rb.survivors) << r;
+    EXPECT_EQ(ra.answered, rb.answered) << r;
+    EXPECT_EQ(ra.false_labels, rb.false_labels) << r;
+  }
+  ASSERT_EQ(a.learner().labels().size(), b.learner().labels().size());
+  for (size_t i = 0; i < a.learner().labels().size(); ++i) {
+    EXPECT_EQ(a.learner().labels()[i].answer, b.learner().labels()[i].answer);
+    EXPECT_EQ(a.learner().labels()[i].query.first.start, b.learner().labels()[i].query.first.start);
+  }
+  EXPECT_EQ(a.learner().ensemble().all_params(), b.learner().ensemble().all_params());
+}

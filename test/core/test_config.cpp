@@ -1,0 +1,140 @@
+// Session and task configs: loading, overrides, and every kind of bad input (an error naming the field or file,
+// a non-zero exit from hsbc_session, never a crash).
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+
+using namespace hsbc;
+
+namespace {
+const std::string kConfig = HSBC_TEST_CONFIG_DIR;
+
+std::string load_error(const std::vector<std::string>& overrides, const std::string& file = kConfig + "/session.yaml") {
+  try {
+    load_session(file, overrides, kConfig);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "config accepted";
+  return "";
+}
+
+struct RunResult {
+  int status;
+  std::string output;
+};
+RunResult run_session(const std::string& args) {
+  const std::string cmd = std::string(HSBC_SESSION_EXE) + " " + args + " 2>&1";
+  RunResult r{-1, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[512];
+  while (fgets(buf, sizeof buf, p)) r.output += buf;
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  return r;
+}
+
+std::string write_tmp(const std::string& name, const std::string& text) {
+  const std::string p = ::testing::TempDir() + name;
+  std::ofstream(p) << text;
+  return p;
+}
+}  // namespace
+
+TEST(Config, DefaultSessionLoads) {
+  const SessionConfig c = load_session(kConfig + "/session.yaml", {}, kConfig);
+  EXPECT_EQ(c.task.name, "cartpole");
+  EXPECT_EQ(c.method, "hsbc");
+  EXPECT_EQ(c.members, 16);
+  EXPECT_EQ(c.batch_size, 10);
+  EXPECT_DOUBLE_EQ(c.gamma, 0.2);
+  EXPECT_EQ(c.task.train_mppi.samples, 256);
+  EXPECT_EQ(c.task.eval_mppi.horizon, 25);
+  EXPECT_DOUBLE_EQ(c.task.beta, 10.0);
+}
+
+TEST(Config, OverridesApply) {
+  const SessionConfig c = load_session(kConfig + "/session.yaml",
+                                       {"task=walker", "method=bt", "gamma=0.3", "seed=7", "hsbc.max_steps=50",
+                                        "task_overrides.train_mppi.samples=32", "teacher=stoc:5+mistake:0.1"},
+                                       kConfig);
+  EXPECT_EQ(c.task.name, "walker");
+  EXPECT_EQ(c.method, "bt");
+  EXPECT_DOUBLE_EQ(c.gamma, 0.3);
+  EXPECT_EQ(c.seed, 7u);
+  EXPECT_EQ(c.hsbc.max_steps, 50);
+  EXPECT_EQ(c.task.train_mppi.samples, 32);
+  EXPECT_EQ(c.task.train_mppi.horizon, 25);  // the rest of the task block is kept
+  EXPECT_EQ(c.teacher, "stoc:5+mistake:0.1");
+}
+
+TEST(Config, BadValuesNameTheField) {
+  struct Case {
+    std::string override_, field;
+  };
+  const std::vector<Case> cases{{"members=1", "members"},
+                                {"batch_size=0", "batch_size"},
+                                {"gamma=1", "gamma"},
+                                {"gamma=-0.1", "gamma"},
+                                {"task_overrides.eta=1.5", "task.eta"},
+                                {"task_overrides.eta=-0.1", "task.eta"},
+                                {"task=no_such_task", "task"},
+                                {"teacher=bogus", "teacher"},
+                                {"method=dpo", "method"},
+                                {"rounds=abc", "rounds"},
+                                {"no_such_key=3", "no_such_key"},
+                                {"hsbc.no_such=1", "hsbc.no_such"},
+                                {"threads=0", "threads"}};
+  for (const auto& c : cases) {
+    const std::string msg = load_error({c.override_});
+    EXPECT_EQ(msg.rfind(c.field, 0), 0u) << c.override_ << " -> " << msg;
+  }
+}
+
+TEST(Config, BadTaskFilesNameTheFileOrField) {
+  const std::string no_model = write_tmp("t_nomodel.yaml", "name: x\nfeatures: [{type: ctrl}]\n");
+  std::string msg = load_error({"task=" + no_model});
+  EXPECT_NE(msg.find("task.model_file"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("t_nomodel.yaml"), std::string::npos) << msg;
+  const std::string missing_model =
+      write_tmp("t_missing.yaml", "name: x\nmodel_file: /nope/model.xml\nfeatures: [{type: ctrl}]\n");
+  SessionConfig c = load_session(kConfig + "/session.yaml", {"task=" + missing_model}, kConfig);  // loads: it is a path
+  try {
+    Task t(c.task);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("/nope/model.xml"), std::string::npos) << e.what();
+  }
+  const std::string bad_feature = write_tmp(
+      "t_feature.yaml", "name: x\nmodel_file: " + kConfig + "/../models/cartpole.xml\nfeatures: [{type: torque}]\n");
+  msg = load_error({"task=" + bad_feature});
+  EXPECT_NE(msg.find("task.features[0].type"), std::string::npos) << msg;
+  const std::string malformed = write_tmp("t_malformed.yaml", "name: [unclosed\n");
+  msg = load_error({"task=" + malformed});
+  EXPECT_NE(msg.find("t_malformed.yaml"), std::string::npos) << msg;
+  const std::string unknown_key = write_tmp(
+      "t_key.yaml", "name: x\nmodel_file: " + kConfig + "/../models/cartpole.xml\nfeatures: [{type: ctrl}]\nframeskip: 3\n");
+  msg = load_error({"task=" + unknown_key});
+  EXPECT_NE(msg.find("task.frameskip"), std::string::npos) << msg;
+}
+
+TEST(SessionExecutable, BadInputExitsNonZeroWithAMessage) {
+  RunResult r = run_session("--config " + kConfig + "/session.yaml members=1 rounds=1");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("members"), std::string::npos) << r.output;
+  r = run_session("--config /nonexistent.yaml");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("/nonexistent.yaml"), std::string::npos) << r.output;
+  r = run_session("--config " + kConfig + "/session.yaml task=" + write_tmp("t_badxml.yaml",
+      "name: x\nmodel_file: " + write_tmp("bad.xml", "<mujoco><worldbody>") + "\nfeatures: [{type: ctrl}]\n"));
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("bad.xml"), std::string::npos) << r.output;
+  r = run_session("--bogus-flag");
+  EXPECT_EQ(r.status, 2) << r.output;
+}

@@ -1,0 +1,153 @@
+// Reward networks: analytic gradients against finite differences, Adam, batched forward, serialisation.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "hsbc_alignment/core/reward_ensemble.hpp"
+#include "hsbc_alignment/core/rng.hpp"
+
+using namespace hsbc;
+
+namespace {
+MatrixXf random_inputs(int d, int n, uint64_t seed) {
+  Rng rng(seed);
+  MatrixXf x(d, n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < d; ++i) x(i, j) = static_cast<float>(rng.normal());
+  return x;
+}
+// loss(theta) = sum_i c_i * r(x_i), evaluated in double through the float network.
+double weighted_sum(const RewardEnsemble& e, int m, const MatrixXf& x, const Eigen::Matrix<float, 1, Eigen::Dynamic>& c) {
+  MlpWorkspace ws;
+  e.forward(m, x, ws);
+  double s = 0;
+  for (int i = 0; i < x.cols(); ++i) s += static_cast<double>(c[i]) * ws.out[i];
+  return s;
+}
+}  // namespace
+
+TEST(RewardEnsemble, OutputsAreInUnitIntervalAndMembersDiffer) {
+  RewardEnsemble e(4, 6, 3);
+  const MatrixXf x = random_inputs(6, 50, 1);
+  MatrixXf all;
+  MlpWorkspace ws;
+  e.forward_all(x, ws, all);
+  EXPECT_LT(all.cwiseAbs().maxCoeff(), 1.0f);
+  EXPECT_GT((all.row(0) - all.row(1)).cwiseAbs().maxCoeff(), 1e-3f);  // independent initialisation
+  std::vector<float> mean(50);
+  e.forward_mean(x, ws, mean.data());
+  for (int i = 0; i < 50; ++i) EXPECT_NEAR(mean[i], all.col(i).mean(), 1e-6f);
+}
+
+TEST(RewardEnsemble, SameSeedSameParameters) {
+  RewardEnsemble a(3, 5, 42), b(3, 5, 42), c(3, 5, 43);
+  EXPECT_EQ(a.all_params(), b.all_params());
+  EXPECT_NE(a.all_params(), c.all_params());
+}
+
+TEST(RewardEnsemble, GradientMatchesFiniteDifferences) {
+  RewardEnsemble e(2, 5, 11, 16);  // small hidden size keeps activations away from ReLU kinks
+  const MatrixXf x = random_inputs(5, 7, 2);
+  Eigen::Matrix<float, 1, Eigen::Dynamic> c(1, 7);
+  for (int i = 0; i < 7; ++i) c[i] = 0.3f * (i - 3);
+  const int m = 1;
+  AlignedFloats grad(e.num_params(), 0.f);
+  MlpWorkspace ws;
+  e.forward(m, x, ws);
+  e.backward(m, x, c, ws, grad.data());
+  Rng pick(5);
+  int checked = 0;
+  double max_rel = 0;
+  auto central = [&](float* p, float h) {
+    const float orig = *p;
+    *p = orig + h;
+    const double fp = weighted_sum(e, m, x, c);
+    *p = orig - h;
+    const double fm = weighted_sum(e, m, x, c);
+    *p = orig;
+    return (fp - fm) / (2.0 * h);
+  };
+  for (int trial = 0; trial < 600 && checked < 60; ++trial) {
+    const int i = static_cast<int>(pick.below(e.num_params()));
+    float* p = e.params(m) + i;
+    const double fd = central(p, 4e-3f), fd_half = central(p, 2e-3f);
+    if (std::abs(fd - fd_half) > 0.05 * std::abs(fd) + 1e-4) continue;  // a ReLU kink inside the step
+    if (std::abs(fd) < 1e-3 && std::abs(grad[i]) < 1e-3) continue;      // an inactive unit
+    const double rel = std::abs(fd - grad[i]) / std::max(1e-2, std::abs(fd) + std::abs(grad[i]));
+    max_rel = std::max(max_rel, rel);
+    ++checked;
+  }
+  EXPECT_GE(checked, 30);
+  EXPECT_LT(max_rel, 2e-2) << "analytic gradient disagrees with central differences";
+}
+
+TEST(RewardEnsemble, BackwardAccumulates) {
+  RewardEnsemble e(1, 3, 4);
+  const MatrixXf x = random_inputs(3, 4, 9);
+  Eigen::Matrix<float, 1, Eigen::Dynamic> c = Eigen::Matrix<float, 1, Eigen::Dynamic>::Ones(1, 4);
+  std::vector<float> g1(e.num_params(), 0.f), g2(e.num_params(), 0.f);
+  MlpWorkspace ws;
+  e.forward(0, x, ws);
+  e.backward(0, x, c, ws, g1.data());
+  e.backward(0, x, c, ws, g2.data());
+  e.backward(0, x, c, ws, g2.data());
+  for (int i = 0; i < e.num_params(); ++i) EXPECT_NEAR(g2[i], 2 * g1[i], 1e-5f + 1e-5f * std::abs(g1[i]));
+}
+
+TEST(Adam, FirstStepMovesByLearningRateAgainstTheGradient) {
+  Adam adam(3, 0.1, 0.0);
+  float p[3] = {1.f, -2.f, 0.5f};
+  const float g[3] = {4.f, -0.01f, 0.f};
+  adam.step(p, g);
+  EXPECT_NEAR(p[0], 0.9f, 1e-5f);   // bias-corrected first step: -lr * sign(g)
+  EXPECT_NEAR(p[1], -1.9f, 1e-4f);
+  EXPECT_NEAR(p[2], 0.5f, 1e-6f);
+}
+
+TEST(Adam, WeightDecayIsAddedToTheGradient) {
+  Adam adam(1, 0.1, 0.5);
+  float p[1] = {2.f};
+  const float g[1] = {0.f};
+  adam.step(p, g);  // effective gradient 0.5 * 2 = 1 > 0
+  EXPECT_NEAR(p[0], 1.9f, 1e-5f);
+}
+
+TEST(Adam, MinimisesAQuadratic) {
+  Adam adam(2, 0.05, 0.0);
+  float p[2] = {3.f, -4.f};
+  for (int t = 0; t < 2000; ++t) {
+    const float g[2] = {2 * (p[0] - 1.f), 2 * (p[1] + 0.5f)};
+    adam.step(p, g);
+  }
+  EXPECT_NEAR(p[0], 1.f, 1e-2f);
+  EXPECT_NEAR(p[1], -0.5f, 1e-2f);
+}
+
+TEST(RewardEnsemble, SaveLoadIsExact) {
+  RewardEnsemble e(3, 4, 8);
+  std::stringstream ss;
+  e.save(ss);
+  const RewardEnsemble f = RewardEnsemble::load(ss);
+  EXPECT_EQ(f.members(), 3);
+  EXPECT_EQ(f.input_dim(), 4);
+  EXPECT_EQ(f.all_params(), e.all_params());
+}
+
+TEST(RewardEnsemble, LoadRejectsMalformedInput) {
+  std::stringstream bad_header("not_an_ensemble 1 2 3 4\n");
+  EXPECT_THROW(RewardEnsemble::load(bad_header), std::runtime_error);
+  RewardEnsemble e(2, 3, 1);
+  std::stringstream ss;
+  e.save(ss);
+  std::string s = ss.str();
+  std::stringstream truncated(s.substr(0, s.size() / 2));
+  EXPECT_THROW(RewardEnsemble::load(truncated), std::runtime_error);
+  std::stringstream garbage("hsbc_reward_ensemble 1 1 1 1\n0x1p+0 abc\n");
+  EXPECT_THROW(RewardEnsemble::load(garbage), std::runtime_error);
+}
+
+TEST(RewardEnsemble, RejectsBadSizes) {
+  EXPECT_THROW(RewardEnsemble(0, 3, 1), std::invalid_argument);
+  EXPECT_THROW(RewardEnsemble(2, 0, 1), std::invalid_argument);
+}

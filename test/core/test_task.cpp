@@ -1,0 +1,200 @@
+// Tasks: features and ground-truth rewards on known states, action mapping, bad models and feature specs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/task.hpp"
+
+using namespace hsbc;
+
+namespace {
+TaskSpec spec(const std::string& name) { return load_task_file(std::string(HSBC_TEST_CONFIG_DIR) + "/tasks/" + name + ".yaml"); }
+
+std::string expect_invalid(const TaskSpec& s) {
+  try {
+    Task t(s);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "task accepted";
+  return "";
+}
+
+std::string write_tmp(const std::string& name, const std::string& text) {
+  const std::string p = ::testing::TempDir() + name;
+  std::ofstream(p) << text;
+  return p;
+}
+}  // namespace
+
+TEST(Task, CartpoleFeaturesAndRewardOnKnownStates) {
+  Task t(spec("cartpole"));
+  ASSERT_EQ(t.feature_dim(), 6);
+  EXPECT_EQ(t.feature_names(),
+            (std::vector<std::string>{"qpos:slider", "sin:hinge", "cos:hinge", "qvel:slider", "qvel:hinge", "ctrl:slide"}));
+  auto d = t.make_data();
+  d->qpos[0] = 0.5;   // slider
+  d->qpos[1] = 0.3;   // hinge
+  d->qvel[0] = -1.0;
+  d->qvel[1] = 2.0;
+  mj_forward(t.model(), d.get());
+  const double u = 0.25;
+  float f[6];
+  t.features(d.get(), &u, f);
+  EXPECT_FLOAT_EQ(f[0], 0.5f);
+  EXPECT_FLOAT_EQ(f[1], static_cast<float>(std::sin(0.3)));
+  EXPECT_FLOAT_EQ(f[2], static_cast<float>(std::cos(0.3)));
+  EXPECT_FLOAT_EQ(f[3], -1.0f);
+  EXPECT_FLOAT_EQ(f[4], 2.0f);
+  EXPECT_FLOAT_EQ(f[5], 0.25f);
+  const double expected = (std::cos(0.3) + 1) / 2 * std::exp(-0.25) * (4 + std::exp(-4 * 0.0625)) / 5 *
+                          (1 + std::exp(-0.5 * 4.0)) / 2;
+  EXPECT_NEAR(t.true_reward(d.get(), &u), expected, 1e-12);
+  // upright, centred, still, no effort: the maximum 1; hanging down: 0
+  mju_zero(d->qpos, 2);
+  mju_zero(d->qvel, 2);
+  mj_forward(t.model(), d.get());
+  const double zero = 0;
+  EXPECT_NEAR(t.true_reward(d.get(), &zero), 1.0, 1e-12);
+  d->qpos[1] = M_PI;
+  mj_forward(t.model(), d.get());
+  EXPECT_NEAR(t.true_reward(d.get(), &zero), 0.0, 1e-12);
+}
+
+TEST(Task, CartpoleSettingsAndStartState) {
+  Task t(spec("cartpole"));
+  EXPECT_DOUBLE_EQ(t.model()->opt.timestep, 0.01);
+  EXPECT_EQ(t.model()->opt.integrator, mjINT_EULER);
+  EXPECT_TRUE(t.model()->opt.disableflags & mjDSBL_CONTACT);
+  auto d = t.make_data();
+  Rng rng(1);
+  double mean_th = 0;
+  for (int i = 0; i < 200; ++i) {
+    t.reset(d.get(), rng);
+    mean_th += d->qpos[1] / 200;
+    EXPECT_NEAR(d->qpos[1], M_PI, 0.06);
+    EXPECT_NEAR(d->qpos[0], 0.0, 0.06);
+  }
+  EXPECT_NEAR(mean_th, M_PI, 0.005);
+}
+
+TEST(Task, StepMapsActionsToControlRangeAndAdvancesFrameSkip) {
+  Task t(spec("cartpole"));
+  auto d = t.make_data();
+  Rng rng(1);
+  t.reset(d.get(), rng);
+  const double u = 2.0;  // clipped to 1
+  float f[6];
+  double r = -1;
+  ASSERT_TRUE(t.step(d.get(), &u, f, &r));
+  EXPECT_DOUBLE_EQ(d->ctrl[0], 1.0);
+  EXPECT_FLOAT_EQ(f[5], 2.0f);  // the feature is the action as given; the actuator saw the clipped one
+  EXPECT_NEAR(d->time, 0.05, 1e-12);  // 5 x 0.01
+  EXPECT_GE(r, 0.0);
+  EXPECT_GT(d->qvel[0], 0.0);  // pushed right
+}
+
+TEST(Task, WalkerFeaturesAndReward) {
+  Task t(spec("walker"));
+  EXPECT_EQ(t.feature_dim(), 23);  // 8 positions (no root x), 9 velocities, 6 controls
+  EXPECT_EQ(t.feature_names()[0], "qpos:rootz");
+  auto d = t.make_data();
+  mj_resetData(t.model(), d.get());
+  const int vx = t.model()->jnt_dofadr[mj_name2id(t.model(), mjOBJ_JOINT, "rootx")];
+  d->qvel[vx] = 1.5;
+  d->qvel[3] = 50.0;  // a joint velocity beyond the clip
+  mj_forward(t.model(), d.get());
+  std::vector<double> u(6, 0.0);
+  EXPECT_NEAR(t.true_reward(d.get(), u.data()), 1.0, 1e-12);  // standing upright, vx clipped to 1
+  std::vector<float> f(23);
+  t.features(d.get(), u.data(), f.data());
+  EXPECT_FLOAT_EQ(f[8 + 3], 10.0f);  // clipped to +-10
+  d->qvel[vx] = -0.5;
+  EXPECT_NEAR(t.true_reward(d.get(), u.data()), 0.0, 1e-12);
+}
+
+TEST(Task, HumanoidFromDebianSamples) {
+  Task t(spec("humanoid"));
+  EXPECT_EQ(t.nu(), 21);
+  EXPECT_EQ(t.feature_dim(), (t.nq() - 2) + t.nv() + t.nu());
+  auto d = t.make_data();
+  Rng rng(2);
+  t.reset(d.get(), rng);
+  std::vector<double> u(t.nu(), 0.0);
+  const double lying = t.true_reward(d.get(), u.data());
+  EXPECT_LT(lying, 0.35);  // starts on the ground
+  mj_resetData(t.model(), d.get());  // qpos0 is standing
+  mj_forward(t.model(), d.get());
+  EXPECT_GT(t.true_reward(d.get(), u.data()), 0.9);
+}
+
+TEST(Task, UnstableSimulationIsReportedNotFatal) {
+  const std::string xml = write_tmp("unstable.xml", R"(<mujoco><option timestep="0.01"/>
+    <worldbody><body><joint name="j" type="slide" axis="1 0 0"/><geom size=".1" mass="1e-9"/></body></worldbody>
+    <actuator><motor joint="j" gear="1e15"/></actuator></mujoco>)");
+  TaskSpec s = spec("cartpole");
+  s.model_file = xml;
+  s.features = {FeatureSpec{"qpos", {}, {}, 0}, FeatureSpec{"ctrl", {}, {}, 0}};
+  s.true_reward.clear();
+  s.start_qpos.clear();
+  Task t(s);
+  auto d = t.make_data();
+  Rng rng(1);
+  t.reset(d.get(), rng);
+  const double u = 1.0;
+  bool ok = true;
+  for (int i = 0; i < 20 && ok; ++i) ok = t.step(d.get(), &u, nullptr, nullptr);
+  EXPECT_FALSE(ok);
+}
+
+TEST(Task, BadModelFilesNameTheFile) {
+  TaskSpec s = spec("cartpole");
+  s.model_file = "/nonexistent/cartpole.xml";
+  std::string msg = expect_invalid(s);
+  EXPECT_NE(msg.find("task.model_file"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("/nonexistent/cartpole.xml"), std::string::npos) << msg;
+  s.model_file = write_tmp("malformed.xml", "<mujoco><worldbody><body></worldbody>");
+  msg = expect_invalid(s);
+  EXPECT_NE(msg.find("malformed.xml"), std::string::npos) << msg;
+}
+
+TEST(Task, BadFeaturesNameTheField) {
+  TaskSpec s = spec("cartpole");
+  s.features.push_back(FeatureSpec{"joint_torque", {}, {}, 0});
+  std::string msg = expect_invalid(s);
+  EXPECT_NE(msg.find("task.features[4].type"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("joint_torque"), std::string::npos) << msg;
+  s = spec("cartpole");
+  s.features[0].names = {"no_such_joint"};
+  msg = expect_invalid(s);
+  EXPECT_NE(msg.find("no_such_joint"), std::string::npos) << msg;
+  s = spec("cartpole");
+  s.features[1].names = {"slider"};  // sincos of a slide joint
+  msg = expect_invalid(s);
+  EXPECT_NE(msg.find("not a hinge"), std::string::npos) << msg;
+  s = spec("cartpole");
+  s.features[0].names = {"slider[0:3]"};
+  msg = expect_invalid(s);
+  EXPECT_NE(msg.find("out of range"), std::string::npos) << msg;
+  s = spec("cartpole");
+  s.true_reward = "no_such_reward";
+  msg = expect_invalid(s);
+  EXPECT_NE(msg.find("task.true_reward"), std::string::npos) << msg;
+}
+
+TEST(Task, UserRewardsRegisterByName) {
+  RewardRegistry::instance().add("test_slider_position", [](const mjModel*) {
+    return [](const mjData* d, const double*) { return d->qpos[0]; };
+  });
+  TaskSpec s = spec("cartpole");
+  s.true_reward = "test_slider_position";
+  Task t(s);
+  auto d = t.make_data();
+  d->qpos[0] = 0.7;
+  mj_forward(t.model(), d.get());
+  const double u = 0;
+  EXPECT_DOUBLE_EQ(t.true_reward(d.get(), &u), 0.7);
+}

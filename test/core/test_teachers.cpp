@@ -1,0 +1,136 @@
+// Synthetic teachers: every teacher's statistics, seeding, composition and bad specifications.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "hsbc_alignment/core/teacher.hpp"
+
+using namespace hsbc;
+
+namespace {
+Segment seg(const std::vector<double>& r) {
+  Segment s;
+  s.features = MatrixXf::Zero(1, static_cast<int>(r.size()));
+  s.true_reward = r;
+  return s;
+}
+Query query(double r0, double r1, int len = 10) {
+  Query q;
+  q.first = seg(std::vector<double>(len, r0));
+  q.second = seg(std::vector<double>(len, r1));
+  return q;
+}
+// n queries whose true preference is known: even ones prefer first.
+std::vector<Query> known(int n, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<Query> qs;
+  for (int i = 0; i < n; ++i) {
+    const double a = rng.uniform(0.3, 1.0), b = rng.uniform(0.0, 0.25);
+    qs.push_back(i % 2 == 0 ? query(a, b) : query(b, a));
+  }
+  return qs;
+}
+int wrong(const std::vector<Query>& qs, const std::vector<Answer>& ans) {
+  int w = 0;
+  for (size_t i = 0; i < qs.size(); ++i) w += ans[i] != (i % 2 == 0 ? Answer::kFirst : Answer::kSecond);
+  return w;
+}
+}  // namespace
+
+TEST(Teacher, OracleIsAlwaysRight) {
+  Teacher t("oracle", 1);
+  const auto qs = known(200, 1);
+  EXPECT_EQ(wrong(qs, t.answer(qs)), 0);
+}
+
+TEST(Teacher, MistakeFlipsTwentyPercent) {
+  Teacher t("mistake:0.2", 7);
+  const auto qs = known(2000, 2);
+  int w = 0;
+  for (int b = 0; b < 200; ++b) {
+    std::vector<Query> batch(qs.begin() + b * 10, qs.begin() + b * 10 + 10);
+    auto ans = t.answer(batch);
+    for (int i = 0; i < 10; ++i) w += ans[i] != ((b * 10 + i) % 2 == 0 ? Answer::kFirst : Answer::kSecond);
+  }
+  EXPECT_GE(w, 340);  // 20 +- 3 % of 2000
+  EXPECT_LE(w, 460);
+}
+
+TEST(Teacher, ExactFlipsPerBatch) {
+  for (int e = 0; e <= 3; ++e) {
+    Teacher t("flips:" + std::to_string(e), 3);
+    for (int b = 0; b < 50; ++b) {
+      const auto qs = known(10, 100 + b);
+      EXPECT_EQ(wrong(qs, t.answer(qs)), e);
+    }
+  }
+  Teacher t("flips:3", 4);
+  const auto small = known(2, 5);
+  EXPECT_EQ(wrong(small, t.answer(small)), 2);  // never more than the batch holds
+}
+
+TEST(Teacher, StocFollowsItsLogisticLaw) {
+  const double beta = 5.0;
+  Teacher t("stoc:5", 11);
+  for (double delta : {-0.6, -0.2, 0.0, 0.3, 0.8}) {
+    std::vector<Query> qs(4000, query(0.5 + delta / 2, 0.5 - delta / 2));
+    const auto ans = t.answer(qs);
+    int first = 0;
+    for (auto a : ans) first += a == Answer::kFirst;
+    const double p = 1.0 / (1.0 + std::exp(-beta * delta));
+    const double sd = std::sqrt(p * (1 - p) / 4000);
+    EXPECT_NEAR(first / 4000.0, p, 4 * sd + 1e-3) << "delta " << delta;
+  }
+}
+
+TEST(Teacher, MyopicWeighsLaterStepsMore) {
+  // first: good early, bad late; second: the reverse. Equal undiscounted returns.
+  std::vector<double> early(20, 0.0), late(20, 0.0);
+  for (int i = 0; i < 10; ++i) early[i] = 1.0, late[19 - i] = 1.0;
+  Query q;
+  q.first = seg(early);
+  q.second = seg(late);
+  Teacher myopic("myopic:0.9", 1);
+  EXPECT_EQ(myopic.answer(std::vector<Query>{q})[0], Answer::kSecond);
+  std::swap(q.first, q.second);
+  EXPECT_EQ(myopic.answer(std::vector<Query>{q})[0], Answer::kFirst);
+}
+
+TEST(Teacher, SkipAndEqualThresholds) {
+  Teacher skip("skip:0.2", 1);
+  std::vector<Query> qs{query(0.1, 0.15), query(0.1, 0.5), query(0.9, 0.1)};
+  EXPECT_EQ(skip.answer(qs), (std::vector<Answer>{Answer::kSkip, Answer::kSecond, Answer::kFirst}));
+  Teacher equal("equal:0.05", 1);
+  std::vector<Query> qe{query(0.50, 0.52), query(0.5, 0.7)};
+  EXPECT_EQ(equal.answer(qe), (std::vector<Answer>{Answer::kEqual, Answer::kSecond}));
+}
+
+TEST(Teacher, Composition) {
+  Teacher t("stoc:50+mistake:1", 2);  // near-deterministic labels, then every one flipped
+  ASSERT_EQ(t.stages().size(), 2u);
+  const auto qs = known(100, 9);
+  EXPECT_GE(wrong(qs, t.answer(qs)), 95);
+  Teacher implicit("mistake:0.1", 2);  // a leading modifier starts from the oracle
+  ASSERT_EQ(implicit.stages().size(), 2u);
+  EXPECT_EQ(implicit.stages()[0].kind, "oracle");
+}
+
+TEST(Teacher, SeededAndReproducible) {
+  const auto qs = known(300, 4);
+  Teacher a("stoc:3+mistake:0.3", 42), b("stoc:3+mistake:0.3", 42), c("stoc:3+mistake:0.3", 43);
+  const auto ra = a.answer(qs);
+  EXPECT_EQ(ra, b.answer(qs));
+  EXPECT_NE(ra, c.answer(qs));
+}
+
+TEST(Teacher, BadSpecificationsNameTheProblem) {
+  for (const char* spec : {"", "oracle:3", "bogus", "stoc:-1", "mistake:1.5", "flips:1.5", "flips", "mistake:abc",
+                           "mistake:0.1+stoc:3", "myopic:0"}) {
+    try {
+      Teacher t(spec, 1);
+      FAIL() << "accepted '" << spec << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("teacher:", 0), 0u) << e.what();
+    }
+  }
+}

@@ -1,0 +1,127 @@
+// Training on a fixed recorded dataset: the active-set, early-stopping trainer leaves the same members meeting
+// the cuts as the reference's full 500-step training; the BT baseline fits its labels.
+#include <gtest/gtest.h>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/learner.hpp"
+#include "hsbc_alignment/core/mppi.hpp"
+#include "hsbc_alignment/core/query.hpp"
+#include "hsbc_alignment/core/teacher.hpp"
+
+using namespace hsbc;
+
+namespace {
+// Random-policy cartpole segment pairs in batches of 10, labelled by a teacher; deterministic ("recorded").
+std::vector<std::vector<LabeledQuery>> dataset(int batches, const std::string& teacher_spec, uint64_t seed) {
+  auto task = std::make_shared<const Task>(load_task_file(std::string(HSBC_TEST_CONFIG_DIR) + "/tasks/cartpole.yaml"));
+  MppiPlanner planner(task, 1);
+  QueryGenerator gen(QuerySettings{});
+  RewardEnsemble probe(4, task->feature_dim(), seed);
+  Rng rng(seed);
+  std::vector<Query> pool;
+  for (int r = 0; static_cast<int>(pool.size()) < batches * 10; ++r) {
+    RolloutRequest req;
+    req.mode = PolicyMode::kRandom;
+    req.length = task->spec().train_length;
+    req.seed = mix_seed(seed, r);
+    auto t = std::make_shared<Trajectory>(planner.rollout(req));
+    for (auto& q : gen.add_trajectory(t, probe, rng)) pool.push_back(std::move(q));
+  }
+  Teacher teacher(teacher_spec, seed);
+  std::vector<std::vector<LabeledQuery>> out;
+  for (int b = 0; b < batches; ++b) {
+    std::vector<Query> qs(pool.begin() + 10 * b, pool.begin() + 10 * b + 10);
+    const auto ans = teacher.answer(qs);
+    std::vector<LabeledQuery> batch;
+    for (int i = 0; i < 10; ++i) {
+      LabeledQuery l;
+      l.query = qs[i];
+      l.query.id = 10 * b + i;
+      l.answer = ans[i];
+      batch.push_back(l);
+    }
+    out.push_back(batch);
+  }
+  return out;
+}
+
+std::vector<char> train_and_filter(const std::vector<std::vector<LabeledQuery>>& data, bool early, double gamma,
+                                   int* steps) {
+  HsbcSettings s;
+  s.members = 8;
+  s.gamma = gamma;
+  s.beta = 10;
+  s.early_stop = early;
+  HsbcLearner l(6, s, 21, std::make_shared<ThreadPool>(2));
+  for (const auto& b : data) l.add_batch(b);
+  const UpdateStats st = l.train(0);
+  if (steps) *steps = st.steps_run;
+  return l.survivors();
+}
+}  // namespace
+
+TEST(Training, EarlyStoppingLeavesTheSameMembersMeetingTheCutsAsTheFullVersion) {
+  for (const auto& c : {std::make_pair(std::string("flips:1"), 0.2), std::make_pair(std::string("flips:2"), 0.2),
+                        std::make_pair(std::string("flips:3"), 0.3)}) {
+    const auto data = dataset(3, c.first, 4);
+    int fast_steps = 0, full_steps = 0;
+    const auto fast = train_and_filter(data, true, c.second, &fast_steps);
+    const auto full = train_and_filter(data, false, c.second, &full_steps);
+    EXPECT_EQ(fast, full) << c.first << " gamma " << c.second;
+    EXPECT_EQ(full_steps, 8 * 500);
+    EXPECT_LT(fast_steps, full_steps / 2) << "the early-stopping trainer should do far fewer steps";
+    int alive = 0;
+    for (char a : fast) alive += a;
+    EXPECT_GT(alive, 0) << c.first;
+  }
+}
+
+TEST(Training, TrainingMakesMembersMeetTheCuts) {
+  const auto data = dataset(3, "oracle", 8);
+  HsbcSettings s;
+  s.members = 8;
+  s.gamma = 0.1;
+  HsbcLearner l(6, s, 3, nullptr);
+  for (const auto& b : data) l.add_batch(b);
+  const auto before = l.survivors();
+  const double agree_before = l.label_agreement();
+  l.update(0);
+  const auto after = l.survivors();
+  int nb = 0, na = 0;
+  for (int m = 0; m < 8; ++m) nb += before[m], na += after[m];
+  EXPECT_GT(na, nb);
+  EXPECT_EQ(na, 8);
+  EXPECT_GE(l.label_agreement(), 0.9);
+  EXPECT_GT(l.label_agreement(), agree_before);
+}
+
+TEST(Training, BradleyTerryFitsItsLabels) {
+  const auto data = dataset(4, "oracle", 9);
+  BtSettings s;
+  s.members = 4;
+  s.temperature = 10;
+  s.steps = 200;
+  BtLearner l(6, s, 5, std::make_shared<ThreadPool>(2));
+  for (const auto& b : data) l.add_batch(b);
+  const double before = l.label_agreement();
+  const UpdateStats st = l.update(0);
+  EXPECT_EQ(st.survivors, 4);  // no filtering
+  EXPECT_GT(l.label_agreement(), before);
+  EXPECT_GE(l.label_agreement(), 0.85);
+}
+
+TEST(Training, SameResultWithOneOrTwoThreads) {
+  const auto data = dataset(3, "flips:2", 6);
+  AlignedFloats params[2];
+  for (int threads : {1, 2}) {
+    HsbcSettings s;
+    s.members = 6;
+    HsbcLearner l(6, s, 2, std::make_shared<ThreadPool>(threads));
+    for (const auto& b : data) {
+      l.add_batch(b);
+      l.update(0);
+    }
+    params[threads - 1] = l.ensemble().all_params();
+  }
+  EXPECT_EQ(params[0], params[1]);
+}
