@@ -53,8 +53,10 @@ add_executable(hsbc_bench_mppi bench/bench_mppi.cpp)
 target_link_libraries(hsbc_bench_mppi hsbc_config)
 add_executable(hsbc_bench_train bench/bench_train.cpp)
 target_link_libraries(hsbc_bench_train hsbc_config)
+add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
+target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_session hsbc_bench_mppi hsbc_bench_train
+install(TARGETS hsbc_core hsbc_config hsbc_session hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

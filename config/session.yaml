@@ -12,6 +12,7 @@ members: 16               # M
 batch_size: 10            # N
 buffer_size: 20
 max_rollouts_per_round: 12
+buffer_resample: 40       # extra buffer-vs-buffer pairs per rollout while short of candidates (0: reference)
 eval_every: 0             # 0: evaluate after the last round only
 eval_rollouts: 1
 eval_oracle: true
@@ -25,10 +26,13 @@ hsbc:
   early_stop: true
   check_every: 10
   stop_margin: 0.005
-  patience: 0
+  patience: 6
+  min_progress: 0.02
+  max_active_batches: 2
+  live_logit: 6
   densify_noise: 0.0001
 bt:
   lr: 0.005
   weight_decay: 0.001
-  steps: 100
-  minibatch: 64
+  steps: 50
+  minibatch: 32

@@ -230,6 +230,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   r.get("batch_size", c.batch_size);
   r.get("buffer_size", c.buffer_size);
   r.get("max_rollouts_per_round", c.max_rollouts_per_round);
+  r.get("buffer_resample", c.buffer_resample);
   r.get("eval_every", c.eval_every);
   r.get("eval_rollouts", c.eval_rollouts);
   r.get("eval_oracle", c.eval_oracle);
@@ -251,6 +252,9 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
     h.get("check_every", c.hsbc.check_every);
     h.get("stop_margin", c.hsbc.stop_margin);
     h.get("patience", c.hsbc.patience);
+    h.get("min_progress", c.hsbc.min_progress);
+    h.get("max_active_batches", c.hsbc.max_active_batches);
+    h.get("live_logit", c.hsbc.live_logit);
     h.get("densify_noise", c.hsbc.densify_noise);
     h.finish();
   }

@@ -50,6 +50,9 @@ void HsbcSettings::validate() const {
   if (check_every < 1) bad("hsbc.check_every", "must be >= 1");
   if (!(stop_margin >= 0)) bad("hsbc.stop_margin", "must be >= 0");
   if (patience < 0) bad("hsbc.patience", "must be >= 0 (0 = never give up before max_steps)");
+  if (!(min_progress >= 0 && min_progress < 1)) bad("hsbc.min_progress", "must be in [0, 1)");
+  if (!(live_logit > 0)) bad("hsbc.live_logit", "must be > 0");
+  if (max_active_batches < 0) bad("hsbc.max_active_batches", "must be >= 0 (0 = every violated batch)");
   if (!(densify_noise >= 0)) bad("hsbc.densify_noise", "must be >= 0");
 }
 
@@ -95,7 +98,7 @@ int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspac
   std::vector<float> diff;
   return_differences(e, m, b, ws, diff);
   int v = 0;
-  for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] >= margin) ? 1 : 0;
+  for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] > margin) ? 1 : 0;  // a tie never agrees
   return v;
 }
 
@@ -168,68 +171,179 @@ double HsbcLearner::train_member(int m, int round, int& steps) {
   MlpWorkspace ws;
   std::vector<float> diff;
   Eigen::Matrix<float, 1, Eigen::Dynamic> dout;
-  std::vector<char> active(K, 1);
   float* theta = ensemble_.params(m);
-  double loss = 0;
   steps = 0;
 
-  // Loss term and gradient weights of batch k; when want_grad, back-propagates into grad.
-  auto batch_term = [&](int k, bool want_grad) {
-    const PackedBatch& b = packed_[k];
-    return_differences(ensemble_, m, b, ws, diff);
-    double S = 0;
-    for (int j = 0; j < b.pairs(); ++j) S += sigmoid(s_.beta * b.sign[j] * diff[j]);
-    const double z = s_.kappa * (S - s_.mu * b.cut);
-    const double g = -s_.kappa * (1.0 - sigmoid(z));  // dL/dS
-    if (want_grad) {
-      const int L = b.length;
-      dout.resize(1, static_cast<Eigen::Index>(2 * b.pairs()) * L);
-      for (int j = 0; j < b.pairs(); ++j) {
-        const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
-        const double dD = g * s_.beta * b.sign[j] * sj * (1.0 - sj);  // dL/d(R0 - R1)
-        const float per = static_cast<float>(dD / L);
-        dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
-        dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+  // The reference: max_steps Adam steps of the surrogate over every stored batch.
+  if (!s_.early_stop) {
+    double loss = 0;
+    for (int step = 0; step < s_.max_steps; ++step) {
+      std::fill(grad.begin(), grad.end(), 0.f);
+      loss = 0;
+      for (int k = 0; k < K; ++k) {
+        const PackedBatch& b = packed_[k];
+        return_differences(ensemble_, m, b, ws, diff);
+        double S = 0;
+        for (int j = 0; j < b.pairs(); ++j) S += sigmoid(s_.beta * b.sign[j] * diff[j]);
+        const double z = s_.kappa * (S - s_.mu * b.cut);
+        const double g = -s_.kappa * (1.0 - sigmoid(z));  // dL/dS_k
+        loss += -log_sigmoid(z);
+        const int L = b.length;
+        dout.resize(1, static_cast<Eigen::Index>(2 * b.pairs()) * L);
+        for (int j = 0; j < b.pairs(); ++j) {
+          const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
+          const float per = static_cast<float>(g * s_.beta * b.sign[j] * sj * (1.0 - sj) / L);
+          dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
+          dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+        }
+        ensemble_.backward(m, b.x, dout, ws, grad.data());
       }
-      ensemble_.backward(m, b.x, dout, ws, grad.data());
+      adam.step(theta, grad.data());
+      ++steps;
     }
-    return -log_sigmoid(z);
-  };
+    return loss;
+  }
 
-  // Votes missing to meet every cut with margin (0: the early-stop test passes), on the current parameters.
+  // Active-set training. A full check evaluates every stored batch; the member stops once it meets every cut with
+  // margin. Until the next check it is trained only on the batches whose cut it misses (at most
+  // max_active_batches, the most violated first), and within those only on the "live" labels, whose soft vote
+  // sigmoid(beta s dR) still has a gradient (|beta s dR| < live_logit); the other labels' soft votes are held at
+  // their values from the check. A check also runs every check_every steps and as soon as every trained batch
+  // meets its cut. A member with nothing live is saturated: more steps would not move it.
+  struct LivePair {
+    int batch, pair;
+  };
+  std::vector<LivePair> live;
+  std::vector<double> frozen_soft(K, 0.0);  // soft votes of the batch's labels that are not live
+  std::vector<int> frozen_met(K, 0);        // ... and how many of them meet the margin
+  std::vector<int> short_by(K, 0);
+  std::vector<char> active(K, 0);
+  std::vector<float> deficits;
+  MatrixXf xlive;
+  double loss = 0;
+
+  // Returns the shortfall: for each batch that misses its cut (with margin) by n votes, the summed distance to the
+  // margin of its n least-violating disagreeing labels (0: every cut met with margin). Rebuilds the live set.
   auto check = [&]() {
-    int missing = 0;
+    double shortfall = 0;
     loss = 0;
+    std::vector<std::vector<float>> diffs(K);
     for (int k = 0; k < K; ++k) {
       const PackedBatch& b = packed_[k];
-      loss += batch_term(k, false);
-      int v = 0;
-      for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] >= s_.stop_margin) ? 1 : 0;
-      missing += std::max(0, b.cut - v);
-      active[k] = v < b.cut ? 1 : 0;  // a batch whose cut is met with margin is skipped until the next check
+      return_differences(ensemble_, m, b, ws, diffs[k]);
+      double S = 0;
+      deficits.clear();
+      for (int j = 0; j < b.pairs(); ++j) {
+        S += sigmoid(s_.beta * b.sign[j] * diffs[k][j]);
+        const float d = static_cast<float>(s_.stop_margin) - b.sign[j] * diffs[k][j];
+        if (d >= 0) deficits.push_back(d);
+      }
+      loss += -log_sigmoid(s_.kappa * (S - s_.mu * b.cut));
+      const int v = b.pairs() - static_cast<int>(deficits.size());
+      short_by[k] = std::max(0, b.cut - v);
+      if (short_by[k] > 0) {
+        std::partial_sort(deficits.begin(), deficits.begin() + short_by[k], deficits.end());
+        for (int i = 0; i < short_by[k]; ++i) shortfall += deficits[i];
+      }
+      active[k] = short_by[k] > 0 ? 1 : 0;
     }
-    return missing;
+    if (s_.max_active_batches > 0) {
+      std::vector<int> idx;
+      for (int k = 0; k < K; ++k)
+        if (active[k]) idx.push_back(k);
+      if (static_cast<int>(idx.size()) > s_.max_active_batches) {
+        std::stable_sort(idx.begin(), idx.end(), [&](int a, int b) {
+          return short_by[a] != short_by[b] ? short_by[a] > short_by[b] : a > b;  // newest first among equals
+        });
+        for (size_t i = s_.max_active_batches; i < idx.size(); ++i) active[idx[i]] = 0;
+      }
+    }
+    live.clear();
+    int cols = 0;
+    for (int k = 0; k < K; ++k) {
+      frozen_soft[k] = 0;
+      frozen_met[k] = 0;
+      if (!active[k]) continue;
+      const PackedBatch& b = packed_[k];
+      for (int j = 0; j < b.pairs(); ++j) {
+        const double z = s_.beta * b.sign[j] * diffs[k][j];
+        if (std::abs(z) < s_.live_logit) {
+          live.push_back({k, j});
+          cols += 2 * b.length;
+        } else {
+          frozen_soft[k] += sigmoid(z);
+          frozen_met[k] += (b.sign[j] * diffs[k][j] > s_.stop_margin) ? 1 : 0;
+        }
+      }
+    }
+    xlive.resize(ensemble_.input_dim(), cols);
+    int c = 0;
+    for (const auto& lp : live) {
+      const PackedBatch& b = packed_[lp.batch];
+      xlive.middleCols(c, 2 * b.length) = b.x.middleCols(static_cast<Eigen::Index>(2 * lp.pair) * b.length, 2 * b.length);
+      c += 2 * b.length;
+    }
+    return shortfall;
   };
 
-  int best_missing = std::numeric_limits<int>::max(), stale = 0;
-  for (int step = 0; step < s_.max_steps; ++step) {
-    if (s_.early_stop && step % s_.check_every == 0) {
-      const int missing = check();
-      if (missing == 0) return loss;
-      if (missing < best_missing) {
-        best_missing = missing;
+  double best_shortfall = std::numeric_limits<double>::infinity();
+  int stale = 0, since_check = 0;
+  bool need_check = true;
+  std::vector<double> S(K);
+  std::vector<int> met(K);
+  std::vector<float> ldiff;
+  while (steps < s_.max_steps) {
+    if (need_check || since_check >= s_.check_every) {
+      const double shortfall = check();
+      need_check = false;
+      since_check = 0;
+      if (shortfall <= 0 || live.empty()) return loss;  // every cut met, or saturated
+      if (shortfall < (1.0 - s_.min_progress) * best_shortfall) {
+        best_shortfall = shortfall;
         stale = 0;
       } else if (s_.patience > 0 && ++stale >= s_.patience) {
         return loss;  // no progress toward the cuts for `patience` checks: the filter will decide
       }
     }
-    std::fill(grad.begin(), grad.end(), 0.f);
-    double l = 0;
+    // one forward pass over every live label of every trained batch
+    ensemble_.forward(m, xlive, ws);
+    const int nl = static_cast<int>(live.size());
+    ldiff.resize(nl);
+    for (int k = 0; k < K; ++k) S[k] = frozen_soft[k], met[k] = frozen_met[k];
+    int c = 0;
+    for (int i = 0; i < nl; ++i) {
+      const PackedBatch& b = packed_[live[i].batch];
+      const int L = b.length;
+      ldiff[i] = (ws.out.segment(c, L).sum() - ws.out.segment(c + L, L).sum()) / static_cast<float>(L);
+      c += 2 * L;
+      const float sd = b.sign[live[i].pair] * ldiff[i];
+      S[live[i].batch] += sigmoid(s_.beta * sd);
+      met[live[i].batch] += sd > s_.stop_margin ? 1 : 0;
+    }
+    bool active_met = true;
     for (int k = 0; k < K; ++k)
-      if (!s_.early_stop || active[k]) l += batch_term(k, true);
-    if (!s_.early_stop) loss = l;
+      if (active[k] && met[k] < packed_[k].cut) active_met = false;
+    if (active_met && since_check > 0) {  // every trained batch now meets its cut: look at all of them again
+      need_check = true;                   // (right after a check, float noise between the two passes can
+      continue;                            // put a label on the margin: then just take the step)
+    }
+    dout.resize(1, xlive.cols());
+    c = 0;
+    for (int i = 0; i < nl; ++i) {
+      const PackedBatch& b = packed_[live[i].batch];
+      const int k = live[i].batch, L = b.length;
+      const double g = -s_.kappa * (1.0 - sigmoid(s_.kappa * (S[k] - s_.mu * b.cut)));  // dL/dS_k
+      const double sj = sigmoid(s_.beta * b.sign[live[i].pair] * ldiff[i]);
+      const float per = static_cast<float>(g * s_.beta * b.sign[live[i].pair] * sj * (1.0 - sj) / L);
+      dout.segment(c, L).setConstant(per);
+      dout.segment(c + L, L).setConstant(-per);
+      c += 2 * L;
+    }
+    std::fill(grad.begin(), grad.end(), 0.f);
+    ensemble_.backward(m, xlive, dout, ws, grad.data());
     adam.step(theta, grad.data());
     ++steps;
+    ++since_check;
   }
   check();
   return loss;

@@ -64,6 +64,7 @@ void SessionConfig::validate() const {
   if (buffer_size < 1) bad("buffer_size", "must be >= 1");
   if (max_rollouts_per_round < 2) bad("max_rollouts_per_round", "must be >= 2");
   if (eval_every < 0) bad("eval_every", "must be >= 0");
+  if (buffer_resample < 0) bad("buffer_resample", "must be >= 0");
   if (eval_rollouts < 1) bad("eval_rollouts", "must be >= 1");
   if (noise_start < 0 || noise_decay < 0 || noise_floor < 0) bad("noise", "start, decay and floor must be >= 0");
   Teacher probe(teacher, 0);  // throws "teacher: ..." on a bad spec
@@ -157,7 +158,12 @@ RoundRecord Session::run_round() {
       continue;
     }
     const auto tq = Clock::now();
-    for (auto& q : qgen_->add_trajectory(traj, learner_->ensemble(), rng_)) {
+    auto scored = qgen_->add_trajectory(traj, learner_->ensemble(), rng_);
+    if (cfg_.buffer_resample > 0 && static_cast<int>(candidates.size()) < N) {
+      auto extra = qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_);
+      for (auto& q : extra) scored.push_back(std::move(q));
+    }
+    for (auto& q : scored) {
       if (q.disagreement > ts.eta)
         candidates.push_back(std::move(q));
       else

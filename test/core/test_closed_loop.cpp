@@ -5,6 +5,8 @@
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/session.hpp"
 
+#include <cmath>
+
 using namespace hsbc;
 
 namespace {
@@ -30,12 +32,20 @@ SessionConfig small(int threads, const std::string& teacher, double gamma) {
 }  // namespace
 
 TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
-  SessionConfig c = small(2, "flips:1", 0.2);
+  // The reference settings (M = 16, K = 256, H = 20), 20 % false labels with gamma 0.2, 30 rounds instead of 51,
+  // a cheaper evaluation planner (K = 256, H = 20): about two minutes here.
+  const std::string dir = HSBC_TEST_CONFIG_DIR;
+  SessionConfig c = load_session(dir + "/session.yaml", {}, dir);
+  c.output_dir.clear();
+  c.rounds = 30;
+  c.seed = 3;
   c.eval_oracle = false;
+  c.task.eval_mppi.samples = 256;
+  c.task.eval_mppi.horizon = 20;
   Session s(c);
   const SessionSummary sum = s.run();
-  EXPECT_EQ(sum.rounds, 10);
-  EXPECT_EQ(sum.labels, 100);
+  EXPECT_EQ(sum.rounds, 30);
+  EXPECT_EQ(sum.labels, 300);
   // the random policy's return from the same start states
   MppiPlanner& p = s.planner();
   double random_return = 0;
@@ -46,8 +56,8 @@ TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
     r.seed = 1000 + i;
     random_return += p.rollout(r).true_return() / 3;
   }
-  EXPECT_GT(sum.learned_return, 3 * random_return) << "random " << random_return;
-  EXPECT_GT(sum.learned_return, 40.0);  // the oracle planner with these settings gets about 134
+  EXPECT_GT(sum.learned_return, 4 * random_return) << "random " << random_return;
+  EXPECT_GT(sum.pearson, 0.5);
 }
 
 TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
@@ -73,4 +83,24 @@ TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
     EXPECT_EQ(a.learner().labels()[i].query.first.start, b.learner().labels()[i].query.first.start);
   }
   EXPECT_EQ(a.learner().ensemble().all_params(), b.learner().ensemble().all_params());
+}
+
+TEST(ClosedLoop, WalkerAndHumanoidSessionsRunEndToEnd) {
+  const std::string dir = HSBC_TEST_CONFIG_DIR;
+  for (const std::string task : {"walker", "humanoid"}) {
+    SessionConfig c = load_session(dir + "/session.yaml",
+                                   {"task=" + task, "members=4", "rounds=3", "threads=2", "output_dir=",
+                                    "task_overrides.random_rounds=1", "task_overrides.train_length=60",
+                                    "task_overrides.eval_length=20", "task_overrides.train_mppi.samples=16",
+                                    "task_overrides.train_mppi.horizon=5", "task_overrides.eval_mppi.samples=16",
+                                    "task_overrides.eval_mppi.horizon=5", "max_rollouts_per_round=3"},
+                                   dir);
+    Session s(c);
+    const SessionSummary sum = s.run();
+    EXPECT_EQ(sum.rounds, 3) << task;
+    EXPECT_GT(sum.labels, 0) << task;
+    EXPECT_TRUE(std::isfinite(sum.learned_return)) << task;
+    EXPECT_TRUE(std::isfinite(sum.oracle_return)) << task;
+    EXPECT_EQ(s.learner().ensemble().input_dim(), s.task().feature_dim()) << task;
+  }
 }

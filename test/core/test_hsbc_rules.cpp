@@ -105,6 +105,21 @@ TEST(CutRule, ConservativeVoteKeepsMembersWithinTheBudget) {
   EXPECT_EQ(l.survivors(), (std::vector<char>{0, 0}));
 }
 
+TEST(CutRule, ADeadConstantNetworkNeverAgrees) {
+  HsbcSettings s;
+  s.members = 2;
+  s.gamma = 0.3;
+  HsbcLearner l(kD, s, 1, nullptr);
+  set_member(l.mutable_ensemble(), 0, 1.f);
+  float* p = l.mutable_ensemble().params(1);
+  std::fill(p, p + l.ensemble().num_params(), 0.f);  // every weight zero: r = tanh(b4) for every state
+  p[l.ensemble().num_params() - 1] = 0.3f;
+  l.add_batch(batch(7, 3));
+  MlpWorkspace ws;
+  EXPECT_EQ(hard_votes(l.ensemble(), 1, l.packed()[0], ws), 0);  // ties (equal returns) are not agreement
+  EXPECT_EQ(l.survivors(), (std::vector<char>{1, 0}));
+}
+
 TEST(CutRule, GammaZeroKeepsOnlyFullAgreement) {
   HsbcSettings s;
   s.members = 2;

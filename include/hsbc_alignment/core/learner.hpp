@@ -27,7 +27,12 @@ struct HsbcSettings {
   bool early_stop = true;
   int check_every = 10;
   double stop_margin = 0.005;   // a label counts as met only when s*(R0-R1) >= stop_margin (segment-mean units)
-  int patience = 0;             // checks without fewer missing votes before a member is left to the filter (0: never)
+  /// A member that does not cut its shortfall (the summed distance to the margin of the labels it still needs per
+  /// violated cut) by min_progress, relatively, over `patience` checks is left to the filter (patience 0: never).
+  int patience = 6;
+  double min_progress = 0.02;
+  int max_active_batches = 2;   // at most this many violated batches per step, the most violated first (0: all)
+  double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
   double densify_noise = 1e-4;
   void validate() const;
 };
@@ -37,8 +42,8 @@ struct BtSettings {
   double temperature = 10.0;    // P(first) = sigmoid(temperature * (R0 - R1))
   double lr = 5e-3;
   double weight_decay = 1e-3;
-  int steps = 100;              // Adam steps per round
-  int minibatch = 64;           // pairs per step (all pairs when fewer)
+  int steps = 50;               // Adam steps per round
+  int minibatch = 32;           // pairs per step (all pairs when fewer)
   void validate() const;
 };
 
@@ -82,7 +87,9 @@ struct PackedBatch {
 
 /// floor((1 - gamma) n), robust to the rounding of 1 - gamma.
 int cut_threshold(double gamma, int n);
-/// Hard votes V_k of member m on a batch: labels with s*(R0-R1) >= margin.
+/// Hard votes V_k of member m on a batch: labels with s*(R0-R1) > margin. Strict, unlike the spec's H(0) = 1: a
+/// member whose two segment returns are exactly equal does not agree. Otherwise a dead network (every ReLU off,
+/// a constant output) agrees with every label, survives every cut, and densify fills the ensemble with it.
 int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin = 0.0);
 /// Segment-return differences R_m(seg0) - R_m(seg1) of member m for every pair of the batch.
 void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, std::vector<float>& out);

@@ -30,11 +30,15 @@ class QueryGenerator {
   /// Pairs `traj` with the buffer, scores every pair (disagreement set on each), pushes traj into the buffer.
   /// Returns every scored pair; those with disagreement > eta are the candidates.
   std::vector<Query> add_trajectory(std::shared_ptr<const Trajectory> traj, const RewardEnsemble& e, Rng& rng);
+  /// Draws n extra pairs between two different buffered trajectories (random segments), scored like the above.
+  /// (Not in the reference: a cheap supplement when a rollout yields too few disagreed pairs.)
+  std::vector<Query> resample_buffer(int n, const RewardEnsemble& e, Rng& rng);
   const QuerySettings& settings() const { return s_; }
   size_t buffered() const { return buffer_.size(); }
   void clear() { buffer_.clear(); }
 
  private:
+  std::vector<Query> score(std::vector<std::pair<Segment, Segment>>& pairs, const RewardEnsemble& e);
   QuerySettings s_;
   std::deque<std::shared_ptr<const Trajectory>> buffer_;  // newest first
   MlpWorkspace ws_;

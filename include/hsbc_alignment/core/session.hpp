@@ -30,6 +30,8 @@ struct SessionConfig {
   int batch_size = 10;                // N
   int buffer_size = 20;
   int max_rollouts_per_round = 12;    // then the most-disagreed pairs fill the batch (counted as fallback)
+  int buffer_resample = 40;           // extra pairs drawn among buffered trajectories after each rollout while
+                                      // short of candidates (0: the reference's new-vs-buffer pairs only)
   int eval_every = 0;                 // evaluate every k rounds (0: only after the last round)
   int eval_rollouts = 1;
   bool eval_oracle = true;
