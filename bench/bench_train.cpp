@@ -16,12 +16,14 @@
 #include "hsbc_alignment/core/teacher.hpp"
 
 int main(int argc, char** argv) {
-  std::map<std::string, std::string> a{{"task", "cartpole"}, {"threads", "2"}, {"full", "1"}, {"out", ""}};
+  std::map<std::string, std::string> a{{"task", "cartpole"}, {"threads", "2"}, {"full", "1"}, {"out", ""},
+                                       {"patience", ""}, {"max_active", ""}, {"pairs", "10,100,510"}};
   for (int i = 1; i < argc; ++i) {
     std::string s = argv[i];
     auto eq = s.find('=');
     if (eq == std::string::npos || !a.count(s.substr(0, eq))) {
-      std::cerr << "usage: hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [out=FILE]\n";
+      std::cerr << "usage: hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] "
+                   "[pairs=10,100,510] [out=FILE]\n";
       return 2;
     }
     a[s.substr(0, eq)] = s.substr(eq + 1);
@@ -67,13 +69,23 @@ int main(int argc, char** argv) {
        << "commit " << hsbc_bench::commit() << ", " << hsbc_bench::today() << ", " << hsbc_bench::machine() << "\n\n"
        << "HSBC M=16, gamma=0.2, batches of 10 labelled by flips:2, " << threads
        << " threads; the ensemble is trained round by round up to the measured round, whose update (training, "
-          "filter, densify) is timed. command: `hsbc_bench_train task="
-       << spec.name << " threads=" << threads << " full=" << (full ? 1 : 0) << "`\n\n"
+          "filter, densify) is timed; the reference starts from the same state. command: `hsbc_bench_train task="
+       << spec.name << " threads=" << threads << " full=" << (full ? 1 : 0)
+       << (a["patience"].empty() ? "" : " patience=" + a["patience"])
+       << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"]) << "`\n\n"
        << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
           "s/round | survivors (early / reference) |\n|---|---|---|---|---|\n";
-    for (int pairs : {10, 100, 510}) {
+    std::vector<int> sizes;
+    for (std::stringstream ss(a["pairs"]); ss.good();) {
+      std::string item;
+      std::getline(ss, item, ',');
+      sizes.push_back(std::stoi(item));
+    }
+    for (int pairs : sizes) {
       hsbc::HsbcSettings hs;
       hs.beta = spec.beta;
+      if (!a["patience"].empty()) hs.patience = std::stoi(a["patience"]);
+      if (!a["max_active"].empty()) hs.max_active_batches = std::stoi(a["max_active"]);
       hsbc::HsbcLearner fast(task->feature_dim(), hs, 11, pool);
       const int batches = pairs / 10;
       for (int b = 0; b < batches - 1; ++b) {
