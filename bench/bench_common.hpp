@@ -2,6 +2,8 @@
 // Helpers shared by the benchmark programs: machine / commit description for the result files.
 #include <cstdio>
 #include <fstream>
+#include <iostream>
+#include <map>
 #include <string>
 #include <thread>
 
@@ -33,6 +35,21 @@ inline std::string commit() {
   const std::string c = run_cmd("git rev-parse --short HEAD 2>/dev/null");
   const std::string dirty = run_cmd("git status --porcelain 2>/dev/null | head -1");
   return (c.empty() ? "unknown" : c) + (dirty.empty() ? "" : " (with uncommitted changes)");
+}
+
+/// Parses key=value arguments into `args` (which holds every known key with its default). False (after printing
+/// the usage line) on an unknown key or a malformed argument.
+inline bool parse_args(int argc, char** argv, std::map<std::string, std::string>& args, const char* usage) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string s = argv[i];
+    const auto eq = s.find('=');
+    if (eq == std::string::npos || !args.count(s.substr(0, eq))) {
+      std::cerr << "usage: " << usage << "\n";
+      return false;
+    }
+    args[s.substr(0, eq)] = s.substr(eq + 1);
+  }
+  return true;
 }
 
 inline std::string today() { return run_cmd("date -u +%Y-%m-%dT%H:%MZ"); }

@@ -16,15 +16,7 @@ using Clock = std::chrono::steady_clock;
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", "cartpole"}, {"steps", "20"}, {"out", ""}};
-  for (int i = 1; i < argc; ++i) {
-    std::string s = argv[i];
-    auto eq = s.find('=');
-    if (eq == std::string::npos || !a.count(s.substr(0, eq))) {
-      std::cerr << "usage: hsbc_bench_mppi [task=NAME] [steps=N] [out=FILE]\n";
-      return 2;
-    }
-    a[s.substr(0, eq)] = s.substr(eq + 1);
-  }
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_mppi [task=NAME] [steps=N] [out=FILE]")) return 2;
   try {
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
     auto task = std::make_shared<const hsbc::Task>(spec);

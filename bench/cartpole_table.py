@@ -112,7 +112,7 @@ def main():
 
     lines = ["# Cartpole table (the paper's Table 1 protocol) on this machine", "",
              "commit %s, %s, %s" % (commit(), time.strftime("%Y-%m-%d", time.gmtime()), machine()), "",
-             "Teacher: exactly E of every 10 labels flipped (E = error / 10 %); 31 rounds at 0 %, 51 otherwise; "
+             "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); 31 rounds at 0 %%, 51 otherwise; "
              "final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps, ground-truth return. "
              "Command: `bench/cartpole_table.py --errors %s --methods %s --seeds %s`." %
              (a.errors, a.methods, ",".join(map(str, a.seeds))), "",

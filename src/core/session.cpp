@@ -254,24 +254,23 @@ RoundRecord Session::run_round() {
   return rec;
 }
 
-EvalResult Session::evaluate_learned() {
+EvalSettings Session::eval_settings() const {
   EvalSettings s;
   s.rollouts = cfg_.eval_rollouts;
   s.length = cfg_.task.eval_length;
   s.pearson_steps = std::min(200, std::max(2, cfg_.task.eval_length));
   s.mppi = cfg_.task.eval_mppi;
-  last_eval_ = evaluate(*planner_, &learner_->ensemble(), s, mix_seed(cfg_.seed, 0x4556));
+  return s;
+}
+
+EvalResult Session::evaluate_learned() {
+  last_eval_ = evaluate(*planner_, &learner_->ensemble(), eval_settings(), mix_seed(cfg_.seed, 0x4556));
   return last_eval_;
 }
 
-EvalResult Session::evaluate_oracle() {
+EvalResult Session::evaluate_oracle() {  // the same start states as evaluate_learned
   if (!have_oracle_) {
-    EvalSettings s;
-    s.rollouts = cfg_.eval_rollouts;
-    s.length = cfg_.task.eval_length;
-    s.pearson_steps = std::min(200, std::max(2, cfg_.task.eval_length));
-    s.mppi = cfg_.task.eval_mppi;
-    oracle_ = evaluate(*planner_, nullptr, s, mix_seed(cfg_.seed, 0x4556));
+    oracle_ = evaluate(*planner_, nullptr, eval_settings(), mix_seed(cfg_.seed, 0x4556));
     have_oracle_ = true;
   }
   return oracle_;

@@ -86,6 +86,7 @@ class Session {
 
  private:
   void write_outputs(const SessionSummary& s);
+  EvalSettings eval_settings() const;
   SessionConfig cfg_;
   std::shared_ptr<const Task> task_;
   std::shared_ptr<ThreadPool> pool_;
