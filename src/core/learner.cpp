@@ -162,8 +162,7 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
   ++batches_;
 }
 
-double HsbcLearner::train_member(int m, int round, int& steps) {
-  (void)round;
+double HsbcLearner::train_member(int m, int& steps) {
   const int K = static_cast<int>(packed_.size());
   const int P = ensemble_.num_params();
   Adam adam(P, s_.lr, s_.weight_decay);
@@ -359,7 +358,7 @@ UpdateStats HsbcLearner::train(int round) {
   const int M = ensemble_.members();
   std::vector<double> losses(M, 0.0);
   std::vector<int> steps(M, 0);
-  pool_->parallel_for(M, [&](int m, int) { losses[m] = train_member(m, round, steps[m]); });
+  pool_->parallel_for(M, [&](int m, int) { losses[m] = train_member(m, steps[m]); });
   for (int m = 0; m < M; ++m) {
     st.loss += losses[m];
     st.steps_run += steps[m];

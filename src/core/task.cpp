@@ -37,9 +37,7 @@ int joint_dof_width(int type) {
 }
 
 // "name" or "name[a:b]" (either bound may be omitted) -> name and coordinate range within [0, width).
-void parse_slice(const std::string& item, const std::string& field, std::string& name, int& a, int& b, int width_of_name,
-                 bool has_slice_known) {
-  (void)has_slice_known;
+void parse_slice(const std::string& item, const std::string& field, std::string& name, int& a, int& b, int width_of_name) {
   const auto open = item.find('[');
   name = item.substr(0, open);
   a = 0;
@@ -174,7 +172,7 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
         const int width = pos ? joint_qpos_width(m->jnt_type[j]) : joint_dof_width(m->jnt_type[j]);
         std::string nm;
         int a0, b0;
-        parse_slice(item, field, nm, a0, b0, width, true);
+        parse_slice(item, field, nm, a0, b0, width);
         const int adr = pos ? m->jnt_qposadr[j] : m->jnt_dofadr[j];
         for (int k = a0; k < b0; ++k) {
           c.idx.push_back(adr + k);

@@ -114,7 +114,7 @@ class HsbcLearner : public PreferenceLearner {
   HsbcSettings& mutable_settings() { return s_; }
 
  private:
-  double train_member(int m, int round, int& steps);
+  double train_member(int m, int& steps);
   HsbcSettings s_;
   uint64_t seed_;
   std::shared_ptr<ThreadPool> pool_;
