@@ -17,8 +17,8 @@
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", "cartpole"}, {"threads", "2"}, {"full", "1"}, {"out", ""},
-                                       {"patience", ""}, {"max_active", ""}, {"pairs", "10,100,510"}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [pairs=10,100,510] [out=FILE]")) return 2;
+                                       {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"pairs", "10,100,510"}};
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [pairs=10,100,510] [out=FILE]")) return 2;
   try {
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
     auto task = std::make_shared<const hsbc::Task>(spec);
@@ -63,7 +63,8 @@ int main(int argc, char** argv) {
           "filter, densify) is timed; the reference starts from the same state. command: `hsbc_bench_train task="
        << spec.name << " threads=" << threads << " full=" << (full ? 1 : 0)
        << (a["patience"].empty() ? "" : " patience=" + a["patience"])
-       << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"]) << "`\n\n"
+       << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"])
+       << (a["met"].empty() ? "" : " met=" + a["met"]) << (a["check"].empty() ? "" : " check=" + a["check"]) << "`\n\n"
        << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
           "s/round | survivors (early / reference) |\n|---|---|---|---|---|\n";
     std::vector<int> sizes;
@@ -77,6 +78,8 @@ int main(int argc, char** argv) {
       hs.beta = spec.beta;
       if (!a["patience"].empty()) hs.patience = std::stoi(a["patience"]);
       if (!a["max_active"].empty()) hs.max_active_batches = std::stoi(a["max_active"]);
+      if (!a["met"].empty()) hs.train_met_batches = a["met"] == "1";
+      if (!a["check"].empty()) hs.check_every = std::stoi(a["check"]);
       hsbc::HsbcLearner fast(task->feature_dim(), hs, 11, pool);
       const int batches = pairs / 10;
       for (int b = 0; b < batches - 1; ++b) {

@@ -29,6 +29,7 @@ hsbc:
   patience: 6
   min_progress: 0.02
   max_active_batches: 2
+  train_met_batches: false # true: keep met batches in the objective (closer to the reference, slower)
   live_logit: 6
   densify_noise: 0.0001
 bt:

@@ -254,6 +254,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
     h.get("patience", c.hsbc.patience);
     h.get("min_progress", c.hsbc.min_progress);
     h.get("max_active_batches", c.hsbc.max_active_batches);
+    h.get("train_met_batches", c.hsbc.train_met_batches);
     h.get("live_logit", c.hsbc.live_logit);
     h.get("densify_noise", c.hsbc.densify_noise);
     h.finish();

@@ -162,6 +162,19 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
   ++batches_;
 }
 
+// d(loss)/d(per-state output) of one batch's surrogate term, given g = dL/dS_k and the batch's return differences.
+void HsbcLearner::surrogate_output_gradient(const PackedBatch& b, const std::vector<float>& diff, double g,
+                                           Eigen::Matrix<float, 1, Eigen::Dynamic>& dout) const {
+  const int L = b.length;
+  dout.resize(1, static_cast<Eigen::Index>(2 * b.pairs()) * L);
+  for (int j = 0; j < b.pairs(); ++j) {
+    const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
+    const float per = static_cast<float>(g * s_.beta * b.sign[j] * sj * (1.0 - sj) / L);
+    dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
+    dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+  }
+}
+
 double HsbcLearner::train_member(int m, int& steps) {
   const int K = static_cast<int>(packed_.size());
   const int P = ensemble_.num_params();
@@ -187,14 +200,7 @@ double HsbcLearner::train_member(int m, int& steps) {
         const double z = s_.kappa * (S - s_.mu * b.cut);
         const double g = -s_.kappa * (1.0 - sigmoid(z));  // dL/dS_k
         loss += -log_sigmoid(z);
-        const int L = b.length;
-        dout.resize(1, static_cast<Eigen::Index>(2 * b.pairs()) * L);
-        for (int j = 0; j < b.pairs(); ++j) {
-          const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
-          const float per = static_cast<float>(g * s_.beta * b.sign[j] * sj * (1.0 - sj) / L);
-          dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
-          dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
-        }
+        surrogate_output_gradient(b, diff, g, dout);
         ensemble_.backward(m, b.x, dout, ws, grad.data());
       }
       adam.step(theta, grad.data());
@@ -218,6 +224,7 @@ double HsbcLearner::train_member(int m, int& steps) {
   std::vector<int> short_by(K, 0);
   std::vector<char> active(K, 0);
   std::vector<float> deficits;
+  AlignedFloats met_grad(P);  // gradient of the met batches' terms at the last check, added to every step
   MatrixXf xlive;
   double loss = 0;
 
@@ -226,6 +233,7 @@ double HsbcLearner::train_member(int m, int& steps) {
   auto check = [&]() {
     double shortfall = 0;
     loss = 0;
+    std::fill(met_grad.begin(), met_grad.end(), 0.f);
     std::vector<std::vector<float>> diffs(K);
     for (int k = 0; k < K; ++k) {
       const PackedBatch& b = packed_[k];
@@ -245,6 +253,11 @@ double HsbcLearner::train_member(int m, int& steps) {
         for (int i = 0; i < short_by[k]; ++i) shortfall += deficits[i];
       }
       active[k] = short_by[k] > 0 ? 1 : 0;
+      if (s_.train_met_batches && !active[k]) {  // ws still holds this batch's forward pass
+        const double g = -s_.kappa * (1.0 - sigmoid(s_.kappa * (S - s_.mu * b.cut)));
+        surrogate_output_gradient(b, diffs[k], g, dout);
+        ensemble_.backward(m, b.x, dout, ws, met_grad.data());
+      }
     }
     if (s_.max_active_batches > 0) {
       std::vector<int> idx;
@@ -338,7 +351,7 @@ double HsbcLearner::train_member(int m, int& steps) {
       dout.segment(c + L, L).setConstant(-per);
       c += 2 * L;
     }
-    std::fill(grad.begin(), grad.end(), 0.f);
+    std::copy(met_grad.begin(), met_grad.end(), grad.begin());
     ensemble_.backward(m, xlive, dout, ws, grad.data());
     adam.step(theta, grad.data());
     ++steps;

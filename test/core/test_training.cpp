@@ -76,6 +76,40 @@ TEST(Training, EarlyStoppingLeavesTheSameMembersMeetingTheCutsAsTheFullVersion) 
   }
 }
 
+// The session's situation: a history trained round by round (filter and densify included), then one new batch.
+// From the same state, the active-set trainer in its faithful mode (met batches' gradient kept) and the
+// reference's 500 full-history steps leave the same members meeting every cut. (The default fast mode, which
+// trains violated batches only, leaves 4 of 8 here where the reference leaves 8: see the README.)
+TEST(Training, ActiveSetTrainerMatchesTheReferenceOnAGrowingHistory) {
+  const auto data = dataset(7, "flips:2", 6);
+  HsbcSettings s;
+  s.members = 8;
+  s.gamma = 0.2;
+  s.beta = 10;
+  s.train_met_batches = true;  // the faithful mode
+  s.check_every = 3;
+  s.patience = 20;
+  auto pool = std::make_shared<ThreadPool>(2);
+  HsbcLearner fast(6, s, 31, pool);
+  for (size_t b = 0; b + 1 < data.size(); ++b) {
+    fast.add_batch(data[b]);
+    fast.update(static_cast<int>(b));
+  }
+  HsbcLearner ref = fast;
+  ref.mutable_settings().early_stop = false;
+  fast.add_batch(data.back());
+  ref.add_batch(data.back());
+  const auto sf = fast.train(6);
+  const auto sr = ref.train(6);
+  const auto mf = fast.survivors(), mr = ref.survivors();
+  int alive = 0;
+  for (char a : mr) alive += a;
+  EXPECT_EQ(mf, mr);
+  EXPECT_GT(alive, 0) << "the dataset should leave some members meeting every cut";
+  EXPECT_LT(alive, 8) << "the dataset should make some members fail";
+  EXPECT_LT(sf.steps_run, sr.steps_run / 3);
+}
+
 TEST(Training, TrainingMakesMembersMeetTheCuts) {
   const auto data = dataset(3, "oracle", 8);
   HsbcSettings s;

@@ -32,7 +32,13 @@ struct HsbcSettings {
   int patience = 6;
   double min_progress = 0.02;
   int max_active_batches = 2;   // at most this many violated batches per step, the most violated first (0: all)
-  double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
+  /// true ("faithful" mode): the met batches' surrogate terms stay in the objective, as in the reference: their
+  /// gradient, computed at every check, is added to every step until the next check (use with check_every 3,
+  /// patience 20). false (default, fast): only violated batches are trained.
+  bool train_met_batches = false;
+  double live_logit = 6.0;
+  /// labels whose gradient weight |dL/dS_k| sigmoid'(beta s dR) is below min_weight times the largest are held
+  double min_weight = 0.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
   double densify_noise = 1e-4;
   void validate() const;
 };
@@ -115,6 +121,8 @@ class HsbcLearner : public PreferenceLearner {
 
  private:
   double train_member(int m, int& steps);
+  void surrogate_output_gradient(const PackedBatch& b, const std::vector<float>& diff, double g,
+                                 Eigen::Matrix<float, 1, Eigen::Dynamic>& dout) const;
   HsbcSettings s_;
   uint64_t seed_;
   std::shared_ptr<ThreadPool> pool_;
