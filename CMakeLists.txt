@@ -12,15 +12,20 @@ if(HSBC_NATIVE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
-find_package(catkin REQUIRED)
+find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
 
+add_message_files(FILES Segment.msg Query.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
+add_service_files(FILES SubmitQueries.srv ListPending.srv AnswerQuery.srv GetStatus.srv)
+generate_messages(DEPENDENCIES std_msgs)
+
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES hsbc_core hsbc_config
+  LIBRARIES hsbc_core hsbc_config hsbc_ros
+  CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs
 )
 
 # ---- ROS-free core: Eigen, MuJoCo and the standard library only (checked by scripts/check_core_deps.sh)
@@ -36,6 +41,7 @@ add_library(hsbc_core
   src/core/query.cpp
   src/core/evaluation.cpp
   src/core/session.cpp
+  src/core/preference_store.cpp
 )
 target_include_directories(hsbc_core PUBLIC include)
 target_link_libraries(hsbc_core PUBLIC Eigen3::Eigen mujoco::mujoco Threads::Threads)
@@ -49,6 +55,21 @@ target_link_libraries(hsbc_config PUBLIC hsbc_core yaml-cpp)
 add_executable(hsbc_session src/tools/hsbc_session.cpp)
 target_link_libraries(hsbc_session hsbc_config)
 
+# ---- ROS layer: message converters and the node classes; each node's main() only wires them
+add_library(hsbc_ros
+  src/ros/conversions.cpp
+  src/ros/preference_server.cpp
+  src/ros/synthetic_teacher.cpp
+  src/ros/learner_node.cpp
+)
+target_include_directories(hsbc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(hsbc_ros PUBLIC hsbc_config ${catkin_LIBRARIES})
+add_dependencies(hsbc_ros ${PROJECT_NAME}_generate_messages_cpp)
+foreach(node preference_server synthetic_teacher learner)
+  add_executable(${node} src/nodes/${node}_node.cpp)
+  target_link_libraries(${node} hsbc_ros)
+endforeach()
+
 add_executable(hsbc_bench_mppi bench/bench_mppi.cpp)
 target_link_libraries(hsbc_bench_mppi hsbc_config)
 add_executable(hsbc_bench_train bench/bench_train.cpp)
@@ -56,12 +77,13 @@ target_link_libraries(hsbc_bench_train hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_session hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle
+install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session preference_server synthetic_teacher learner
+  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
-install(DIRECTORY config models DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(DIRECTORY config models launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # ---- tests: gtest tier (no ROS master needed)
 if(CATKIN_ENABLE_TESTING)
@@ -71,6 +93,7 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_teachers.cpp
     test/core/test_task.cpp
     test/core/test_config.cpp
+    test/core/test_preference_store.cpp
     test/core/test_main.cpp)
   target_link_libraries(test_core_units hsbc_config)
   target_compile_definitions(test_core_units PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config"
@@ -83,4 +106,17 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_main.cpp)
   target_link_libraries(test_core_planning hsbc_config)
   target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
+
+  # message converters, no master
+  catkin_add_gtest(test_ros_conversions test/ros/test_conversions.cpp)
+  target_link_libraries(test_ros_conversions hsbc_ros)
+
+  # rostest tier: the real nodes, with their own master
+  find_package(rostest REQUIRED)
+  find_package(roslaunch REQUIRED)
+  add_rostest_gtest(test_ros_session test/ros/session.test test/ros/test_session.cpp)
+  target_link_libraries(test_ros_session hsbc_ros)
+  add_rostest_gtest(test_ros_preference_server test/ros/preference_server.test test/ros/test_preference_server.cpp)
+  target_link_libraries(test_ros_preference_server hsbc_ros)
+  roslaunch_add_file_check(launch)
 endif()

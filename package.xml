@@ -12,6 +12,13 @@
   <buildtool_depend>catkin</buildtool_depend>
   <build_depend>eigen</build_depend>
   <build_depend>yaml-cpp</build_depend>
+  <build_depend>message_generation</build_depend>
   <depend>libmujoco-dev</depend>
+  <depend>roscpp</depend>
+  <depend>std_msgs</depend>
+  <depend>std_srvs</depend>
+  <exec_depend>message_runtime</exec_depend>
   <test_depend>rosunit</test_depend>
+  <test_depend>rostest</test_depend>
+  <test_depend>roslaunch</test_depend>
 </package>

@@ -8,7 +8,8 @@ WS="$ROOT/.catkin_ws"
 
 PACKAGES=(
   build-essential cmake git pkg-config
-  catkin ros-core-dev ros-message-generation ros-std-msgs python3-rospy python3-rostest librostest-dev
+  catkin ros-core-dev ros-message-generation ros-std-msgs ros-std-srvs python3-rospy python3-rostest librostest-dev
+  python3-roslaunch
   libmujoco-dev libqhull-dev libmujoco-samples
   libeigen3-dev libyaml-cpp-dev libgtest-dev googletest
 )

@@ -98,7 +98,7 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   q.pairs_per_traj = cfg_.task.segment_pairs_per_traj;
   q.eta = cfg_.task.eta;
   qgen_ = std::make_unique<QueryGenerator>(q);
-  teacher_ = std::make_unique<Teacher>(cfg_.teacher, mix_seed(cfg_.seed, 0x54434852));
+  teacher_ = std::make_unique<Teacher>(cfg_.teacher, teacher_seed(cfg_));
   if (!cfg_.output_dir.empty()) {
     make_dirs(cfg_.output_dir);
     csv_.open(cfg_.output_dir + "/rounds.csv");
@@ -110,6 +110,8 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
                 << std::flush;
   }
 }
+
+uint64_t Session::teacher_seed(uint64_t session_seed) { return mix_seed(session_seed, 0x54434852); }
 
 std::string Session::csv_header() {
   return "round,random_policy,rollouts,unstable_rollouts,dropped_samples,candidates,fallback,asked,answered,skipped,"
@@ -128,9 +130,12 @@ std::string Session::csv_row(const RoundRecord& r) {
   return os.str();
 }
 
-RoundRecord Session::run_round() {
-  const auto t_start = Clock::now();
-  RoundRecord rec;
+void Session::begin_round() {
+  if (in_round_) throw std::logic_error("begin_round: round " + std::to_string(round_) + " is already open");
+  if (round_ >= cfg_.rounds) throw std::logic_error("begin_round: all " + std::to_string(cfg_.rounds) + " rounds done");
+  cur_ = OpenRound{};
+  cur_.t_start = Clock::now();
+  RoundRecord& rec = cur_.rec;
   rec.round = round_;
   const TaskSpec& ts = cfg_.task;
   const int N = cfg_.batch_size;
@@ -138,7 +143,8 @@ RoundRecord Session::run_round() {
   const double sigma_n =
       std::max(cfg_.noise_floor, cfg_.noise_start - cfg_.noise_decay * std::max(0, round_ - ts.random_rounds));
 
-  std::vector<Query> candidates, others;
+  std::vector<Query>& candidates = cur_.candidates;
+  std::vector<Query> others;
   const auto t_roll = Clock::now();
   double t_query = 0;
   while (static_cast<int>(candidates.size()) < N && rec.rollouts < cfg_.max_rollouts_per_round) {
@@ -184,40 +190,80 @@ RoundRecord Session::run_round() {
       ++rec.fallback;
     }
   }
-  // Ask N; a skipped query is replaced by the next one (spec decision 3).
-  std::vector<LabeledQuery> batch;
-  size_t next = 0;
-  double dsum = 0;
-  while (static_cast<int>(batch.size()) < N && next < candidates.size()) {
-    std::vector<Query> ask;
-    while (static_cast<int>(ask.size() + batch.size()) < N && next < candidates.size()) {
-      Query q = std::move(candidates[next++]);
-      q.id = next_query_id_++;
-      q.round = round_;
-      ask.push_back(std::move(q));
-    }
-    const auto answers = teacher_->answer(ask);
-    rec.asked += static_cast<int>(ask.size());
-    for (size_t i = 0; i < ask.size(); ++i) {
-      if (answers[i] == Answer::kSkip) {
-        ++rec.skipped;
-        continue;
-      }
-      if (answers[i] == Answer::kEqual) ++rec.equal;
-      const bool truth_first = ask[i].first.mean_true_reward() >= ask[i].second.mean_true_reward();
-      if ((answers[i] == Answer::kFirst && !truth_first) || (answers[i] == Answer::kSecond && truth_first))
-        ++rec.false_labels;
-      dsum += ask[i].disagreement;
-      LabeledQuery l;
-      l.query = std::move(ask[i]);
-      l.answer = answers[i];
-      l.answerer = "teacher:" + cfg_.teacher;
-      batch.push_back(std::move(l));
-    }
+  cur_.t_query = t_query + seconds_since(tq);
+  in_round_ = true;
+}
+
+std::vector<Query> Session::next_queries() {
+  if (!in_round_) throw std::logic_error("next_queries: no open round");
+  std::vector<Query> ask;
+  const int N = cfg_.batch_size;
+  while (static_cast<int>(cur_.batch.size() + cur_.outstanding.size()) < N &&
+         cur_.next < cur_.candidates.size()) {
+    Query q = std::move(cur_.candidates[cur_.next++]);
+    q.id = next_query_id_++;
+    q.round = round_;
+    ask.push_back(q);
+    cur_.outstanding.emplace(q.id, std::move(q));
   }
+  cur_.rec.asked += static_cast<int>(ask.size());
+  return ask;
+}
+
+bool Session::give_answer(int64_t id, Answer a, const std::string& answerer, std::string* why) {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!in_round_) return fail("no open round");
+  auto it = cur_.outstanding.find(id);
+  if (it == cur_.outstanding.end()) return fail("query " + std::to_string(id) + " is not outstanding in round " + std::to_string(round_));
+  Query q = std::move(it->second);
+  cur_.outstanding.erase(it);
+  RoundRecord& rec = cur_.rec;
+  if (a == Answer::kSkip) {  // another query is asked in its place (spec decision 3)
+    ++rec.skipped;
+    return true;
+  }
+  if (a == Answer::kEqual) ++rec.equal;
+  const bool truth_first = q.first.mean_true_reward() >= q.second.mean_true_reward();
+  if ((a == Answer::kFirst && !truth_first) || (a == Answer::kSecond && truth_first)) ++rec.false_labels;
+  cur_.dsum += q.disagreement;
+  LabeledQuery l;
+  l.query = std::move(q);
+  l.answer = a;
+  l.answerer = answerer;
+  cur_.batch.push_back(std::move(l));
+  return true;
+}
+
+bool Session::batch_complete() const {
+  if (!in_round_) return false;
+  return static_cast<int>(cur_.batch.size()) >= cfg_.batch_size ||
+         (cur_.outstanding.empty() && cur_.next >= cur_.candidates.size());
+}
+
+std::vector<int64_t> Session::outstanding_ids() const {
+  std::vector<int64_t> ids;
+  for (const auto& kv : cur_.outstanding) ids.push_back(kv.first);
+  return ids;
+}
+
+const Query* Session::outstanding_query(int64_t id) const {
+  auto it = cur_.outstanding.find(id);
+  return it == cur_.outstanding.end() ? nullptr : &it->second;
+}
+
+RoundRecord Session::end_round() {
+  if (!batch_complete()) throw std::logic_error("end_round: the batch of round " + std::to_string(round_) + " is not complete");
+  RoundRecord rec = cur_.rec;
+  std::vector<LabeledQuery> batch = std::move(cur_.batch);
+  // answers may arrive in any order: the batch is always cut in query order, so a session is the same whoever answers
+  std::stable_sort(batch.begin(), batch.end(), [](const LabeledQuery& a, const LabeledQuery& b) { return a.query.id < b.query.id; });
+  in_round_ = false;
   rec.answered = static_cast<int>(batch.size());
-  rec.mean_disagreement = batch.empty() ? 0.0 : dsum / batch.size();
-  rec.t_query = t_query + seconds_since(tq);
+  rec.mean_disagreement = batch.empty() ? 0.0 : cur_.dsum / batch.size();
+  rec.t_query = cur_.t_query;
   const int first_new = static_cast<int>(learner_->labels().size());
   if (!batch.empty()) learner_->add_batch(batch);
   const auto& labels = learner_->labels();
@@ -247,11 +293,24 @@ RoundRecord Session::run_round() {
     rec.eval_pearson = e.mean_pearson;
     rec.t_eval = seconds_since(te);
   }
-  rec.t_round = seconds_since(t_start);
+  rec.t_round = seconds_since(cur_.t_start);  // includes the time spent waiting for answers
   elapsed_ += rec.t_round;
   rec.eta_seconds = elapsed_ / round_ * (cfg_.rounds - round_);
   if (csv_.is_open()) csv_ << csv_row(rec) << '\n' << std::flush;
   return rec;
+}
+
+RoundRecord Session::run_round() {
+  begin_round();
+  const std::string answerer = "teacher:" + cfg_.teacher;
+  while (!batch_complete()) {
+    const auto tq = Clock::now();
+    const std::vector<Query> ask = next_queries();
+    const auto answers = teacher_->answer(ask);
+    for (size_t i = 0; i < ask.size(); ++i) give_answer(ask[i].id, answers[i], answerer);
+    cur_.t_query += seconds_since(tq);
+  }
+  return end_round();
 }
 
 EvalSettings Session::eval_settings() const {
@@ -277,11 +336,15 @@ EvalResult Session::evaluate_oracle() {  // the same start states as evaluate_le
 }
 
 SessionSummary Session::run(const std::function<void(const RoundRecord&)>& on_round) {
-  const auto t0 = Clock::now();
   while (round_ < cfg_.rounds) {
     const RoundRecord r = run_round();
     if (on_round) on_round(r);
   }
+  return finish();
+}
+
+SessionSummary Session::finish() {
+  const auto t0 = Clock::now();
   SessionSummary s;
   s.rounds = round_;
   s.labels = static_cast<int>(learner_->labels().size());
@@ -300,7 +363,7 @@ SessionSummary Session::run(const std::function<void(const RoundRecord&)>& on_ro
   } else {
     s.final_survivors = cfg_.members;
   }
-  s.wall_seconds = seconds_since(t0);
+  s.wall_seconds = elapsed_ + seconds_since(t0);  // every round (answer waits included) and this evaluation
   write_outputs(s);
   return s;
 }

@@ -85,6 +85,46 @@ TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
   EXPECT_EQ(a.learner().ensemble().all_params(), b.learner().ensemble().all_params());
 }
 
+// An answerer outside the session (a person, a teacher node) answers through the stages, in any order, with
+// skips: the session is the same as run_round's with the same teacher.
+TEST(ClosedLoop, OutsideAnswerersInAnyOrderGiveTheSameSession) {
+  SessionConfig c = small(2, "stoc:5+equal:0.01", 0.2);
+  c.rounds = 4;
+  c.eval_oracle = false;
+  c.task.eval_length = 20;
+  c.task.train_length = 60;
+  c.max_rollouts_per_round = 3;
+  Session a(c), b(c);
+  Teacher outside(c.teacher, Session::teacher_seed(c));
+  for (int r = 0; r < 4; ++r) {
+    const RoundRecord ra = a.run_round();
+    b.begin_round();
+    EXPECT_FALSE(b.give_answer(123456, Answer::kFirst, "x")) << "an id that was never asked is refused";
+    while (!b.batch_complete()) {
+      const auto ask = b.next_queries();
+      ASSERT_FALSE(ask.empty());
+      EXPECT_TRUE(b.next_queries().empty()) << "nothing more is handed out while the batch is covered";
+      const auto ans = outside.answer(ask);
+      for (size_t i = ask.size(); i-- > 0;) {  // answers arrive in reverse order
+        std::string why;
+        EXPECT_TRUE(b.give_answer(ask[i].id, ans[i], "teacher:" + c.teacher, &why)) << why;
+        EXPECT_FALSE(b.give_answer(ask[i].id, ans[i], "again", &why)) << "a second answer is refused";
+      }
+    }
+    const RoundRecord rb = b.end_round();
+    EXPECT_EQ(ra.answered, rb.answered) << r;
+    EXPECT_EQ(ra.asked, rb.asked) << r;
+    EXPECT_EQ(ra.equal, rb.equal) << r;
+    EXPECT_EQ(ra.survivors, rb.survivors) << r;
+  }
+  ASSERT_EQ(a.learner().labels().size(), b.learner().labels().size());
+  for (size_t i = 0; i < a.learner().labels().size(); ++i) {
+    EXPECT_EQ(a.learner().labels()[i].query.id, b.learner().labels()[i].query.id);
+    EXPECT_EQ(a.learner().labels()[i].answer, b.learner().labels()[i].answer);
+  }
+  EXPECT_EQ(a.learner().ensemble().all_params(), b.learner().ensemble().all_params());
+}
+
 TEST(ClosedLoop, WalkerAndHumanoidSessionsRunEndToEnd) {
   const std::string dir = HSBC_TEST_CONFIG_DIR;
   for (const std::string task : {"walker", "humanoid"}) {

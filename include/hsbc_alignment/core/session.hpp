@@ -1,7 +1,9 @@
 #pragma once
 // A complete learning session, ROS-free: rollouts -> disagreement queries -> teacher -> batch cut / BT update ->
 // evaluation. One seed makes the whole session reproducible, whatever the thread count.
+#include <chrono>
 #include <functional>
+#include <map>
 #include <fstream>
 #include <limits>
 #include <memory>
@@ -69,10 +71,27 @@ struct SessionSummary {
 class Session {
  public:
   explicit Session(const SessionConfig& cfg);
-  /// Runs the next round; returns its record (also appended to rounds.csv when output_dir is set).
+  /// Runs the next round with the session's own teacher; returns its record (also appended to rounds.csv when
+  /// output_dir is set). The same as begin_round, then next_queries / give_answer until batch_complete, end_round.
   RoundRecord run_round();
+
+  /// A round in stages, for answerers outside the process (a person, a teacher node): begin_round plans the
+  /// rollouts and ranks the candidate pairs; next_queries hands out (with ids) as many as the batch still needs
+  /// beyond those answered or outstanding; give_answer takes the answer to an outstanding query (SKIP: another is
+  /// asked instead) and returns false, with the reason, for an id that is not outstanding; end_round cuts the
+  /// batch (in query-id order, whatever order the answers came in), trains, filters and evaluates.
+  void begin_round();
+  std::vector<Query> next_queries();
+  bool give_answer(int64_t id, Answer a, const std::string& answerer, std::string* why = nullptr);
+  bool batch_complete() const;   // N answered, or no candidate left and nothing outstanding
+  bool in_round() const { return in_round_; }
+  std::vector<int64_t> outstanding_ids() const;
+  const Query* outstanding_query(int64_t id) const;
+  RoundRecord end_round();
   /// Runs all remaining rounds and the final evaluation; on_round is called after each round.
   SessionSummary run(const std::function<void(const RoundRecord&)>& on_round = {});
+  /// The final evaluation (learned and, if configured, oracle return) and the summary files; run() ends with it.
+  SessionSummary finish();
   EvalResult evaluate_learned();
   EvalResult evaluate_oracle();  // cached after the first call
   const PreferenceLearner& learner() const { return *learner_; }
@@ -81,6 +100,9 @@ class Session {
   MppiPlanner& planner() { return *planner_; }
   const SessionConfig& config() const { return cfg_; }
   int rounds_done() const { return round_; }
+  /// The seed of the session's own teacher: an outside teacher seeded so answers the same as run_round's.
+  static uint64_t teacher_seed(const SessionConfig& c) { return teacher_seed(c.seed); }
+  static uint64_t teacher_seed(uint64_t session_seed);
   static std::string csv_header();
   static std::string csv_row(const RoundRecord& r);
 
@@ -94,7 +116,18 @@ class Session {
   std::unique_ptr<PreferenceLearner> learner_;
   std::unique_ptr<QueryGenerator> qgen_;
   std::unique_ptr<Teacher> teacher_;
+  struct OpenRound {
+    RoundRecord rec;
+    std::vector<Query> candidates;
+    size_t next = 0;
+    std::map<int64_t, Query> outstanding;
+    std::vector<LabeledQuery> batch;
+    double dsum = 0, t_query = 0;
+    std::chrono::steady_clock::time_point t_start;
+  };
   Rng rng_;
+  bool in_round_ = false;
+  OpenRound cur_;
   int round_ = 0;
   long long rollout_counter_ = 0;
   int64_t next_query_id_ = 0;

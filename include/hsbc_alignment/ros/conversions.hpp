@@ -1,0 +1,31 @@
+#pragma once
+// Converters between the core's types and the package's messages. Static functions, no node, no master: unit-tested
+// without roscore. Conversions from messages check shapes and throw std::invalid_argument naming the field.
+#include <hsbc_alignment/Answer.h>
+#include <hsbc_alignment/LearningStatus.h>
+#include <hsbc_alignment/Query.h>
+#include <hsbc_alignment/RewardEnsemble.h>
+#include <hsbc_alignment/Segment.h>
+
+#include "hsbc_alignment/core/preference_store.hpp"
+#include "hsbc_alignment/core/reward_ensemble.hpp"
+#include "hsbc_alignment/core/session.hpp"
+#include "hsbc_alignment/core/trajectory.hpp"
+
+namespace hsbc_ros {
+
+hsbc_alignment::Segment to_msg(const hsbc::Segment& s);
+hsbc::Segment from_msg(const hsbc_alignment::Segment& m);
+
+hsbc_alignment::Query to_msg(const hsbc::Query& q, int64_t group = 0, double posted = 0, double expires = 0);
+hsbc_alignment::Query to_msg(const hsbc::PendingQuery& p);
+hsbc::Query from_msg(const hsbc_alignment::Query& m);
+
+/// Answer constants <-> the core's enum; from_answer_code returns false for a value that is no answer.
+uint8_t to_answer_code(hsbc::Answer a);
+bool from_answer_code(uint8_t code, hsbc::Answer& out);
+
+hsbc_alignment::RewardEnsemble to_msg(const hsbc::RewardEnsemble& e);
+hsbc::RewardEnsemble from_msg(const hsbc_alignment::RewardEnsemble& m);
+
+}  // namespace hsbc_ros

@@ -1,0 +1,78 @@
+#pragma once
+// The learner node: runs a learning session (HSBC or the BT baseline) with the core's Session, asking its queries
+// through the preference server and taking the answers as they come. The session runs in its own thread; ROS
+// callbacks only queue answers or read snapshots, so none of them waits for training or for a human.
+//   params    ~config (session YAML; default: the package's config/session.yaml), ~args (overrides, the session
+//             executable's "key=value ..." syntax, e.g. "task=cartpole teacher=flips:2 seed=3"), ~session_dir
+//             (overrides output_dir), ~server (default "preference_server"), ~ttl (s a query stays asked; 0: never)
+//   topics    ~status (LearningStatus, latched, at every stage), ~ensemble (RewardEnsemble, latched, every round)
+//   services  ~get_status (GetStatus), ~pause (std_srvs/SetBool: true pauses before the next round), ~save
+//             (std_srvs/Trigger: writes the last round's ensemble to <session_dir>/ensemble.txt)
+#include <ros/ros.h>
+#include <std_srvs/SetBool.h>
+#include <std_srvs/Trigger.h>
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <memory>
+#include <mutex>
+
+#include <hsbc_alignment/Answer.h>
+#include <hsbc_alignment/GetStatus.h>
+#include <hsbc_alignment/LearningStatus.h>
+#include <hsbc_alignment/PendingQueries.h>
+#include <hsbc_alignment/RewardEnsemble.h>
+
+#include "hsbc_alignment/core/session.hpp"
+
+namespace hsbc_ros {
+
+class LearnerNode {
+ public:
+  /// Throws std::invalid_argument naming a bad parameter or config key.
+  LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// Runs the session to its end (or until ROS shuts down); returns the process exit code.
+  int run();
+
+ private:
+  struct Event {
+    bool expired = false;
+    int64_t id = 0;
+    hsbc::Answer answer = hsbc::Answer::kFirst;
+    std::string answerer;
+  };
+  void on_answer(const hsbc_alignment::Answer::ConstPtr& m);
+  void on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m);
+  bool on_get_status(hsbc_alignment::GetStatus::Request&, hsbc_alignment::GetStatus::Response& res);
+  bool on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res);
+  bool on_save(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res);
+
+  bool submit(const std::vector<hsbc::Query>& qs, int64_t group);
+  void collect_answers();
+  void set_state(const std::string& state, const std::string& message = "");
+  void publish_round(const hsbc::RoundRecord& r);
+  bool write_ensemble(std::string* msg);
+
+  ros::NodeHandle nh_, pnh_;
+  hsbc::SessionConfig cfg_;
+  std::unique_ptr<hsbc::Session> session_;
+  std::string server_;
+  double ttl_ = 0;
+  ros::Subscriber answers_sub_, pending_sub_;
+  ros::Publisher status_pub_, ensemble_pub_;
+  ros::ServiceServer status_srv_, pause_srv_, save_srv_;
+  ros::ServiceClient submit_client_;
+
+  std::mutex ev_mu_;
+  std::condition_variable ev_cv_;
+  std::deque<Event> events_;
+  std::atomic<bool> paused_{false};
+
+  std::mutex snap_mu_;                        // guards the snapshots read by callbacks
+  hsbc_alignment::LearningStatus status_;
+  hsbc_alignment::RewardEnsemble ensemble_msg_;
+  std::unique_ptr<hsbc::RewardEnsemble> ensemble_snapshot_;
+};
+
+}  // namespace hsbc_ros

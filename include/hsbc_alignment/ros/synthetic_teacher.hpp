@@ -1,0 +1,46 @@
+#pragma once
+// The synthetic teacher node: answers pending queries through the same answer service a person uses, with the
+// core's teachers. Queries are answered group by group (a group = the queries the learner submitted together, in
+// id order), so a teacher seeded like the session executable's gives the same answers.
+//   subscribes  <server>/pending_queries
+//   calls       <server>/answer
+//   params      ~teacher (spec, required, e.g. "flips:2" or "stoc:5+mistake:0.2"), ~seed (the session's seed,
+//               default 1), ~delay (s per group before answering, default 0), ~server (default "preference_server"),
+//               ~answerer (default "teacher:<spec>")
+#include <ros/ros.h>
+
+#include <deque>
+#include <map>
+#include <mutex>
+#include <set>
+
+#include <hsbc_alignment/PendingQueries.h>
+
+#include "hsbc_alignment/core/teacher.hpp"
+
+namespace hsbc_ros {
+
+class SyntheticTeacher {
+ public:
+  SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh);
+  long answered() const { return answered_; }
+
+ private:
+  void on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m);
+  void on_timer(const ros::TimerEvent&);
+
+  std::unique_ptr<hsbc::Teacher> teacher_;
+  std::string answerer_;
+  double delay_ = 0;
+  ros::Subscriber sub_;
+  ros::ServiceClient answer_client_;
+  ros::Timer timer_;
+  std::mutex mu_;
+  std::map<int64_t, std::map<int64_t, hsbc::Query>> groups_;  // group -> id -> query, not yet answered
+  std::map<int64_t, ros::WallTime> first_seen_;
+  std::set<int64_t> done_;                                     // ids answered (or refused) already
+  std::deque<std::pair<int64_t, hsbc::Answer>> retry_;          // answers the server could not be reached for
+  long answered_ = 0;
+};
+
+}  // namespace hsbc_ros

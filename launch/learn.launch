@@ -1,0 +1,41 @@
+<?xml version="1.0"?>
+<!-- A learning session: the learner (HSBC or the BT baseline, with its own MuJoCo simulator and MPPI planner),
+     the preference server (the session's preference dataset) and, unless teacher is "none", the synthetic teacher.
+     Defaults: cartpole, HSBC with gamma 0.2, a teacher flipping exactly 2 of every 10 labels (20 % false), headless.
+     With teacher:=none the queries wait for a person: see scripts/ and `rosservice call /preference_server/answer`.
+     The launch ends when the learner ends (required). -->
+<launch>
+  <arg name="task" default="cartpole"/>
+  <arg name="method" default="hsbc"/>
+  <arg name="teacher" default="flips:2"/>
+  <arg name="teacher_delay" default="0"/>
+  <arg name="gamma" default="0.2"/>
+  <arg name="seed" default="1"/>
+  <arg name="rounds" default="51"/>
+  <arg name="threads" default="2"/>
+  <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_session)"/>
+  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
+  <arg name="args" default=""/>  <!-- more session overrides, "key=value key=value" (hsbc_session's syntax) -->
+  <arg name="ttl" default="0"/>  <!-- seconds a query stays asked before it is asked again; 0: never -->
+  <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
+  <!-- the session's own teacher spec only labels its CSV columns; with a person answering it is unused -->
+  <arg name="session_teacher" value="$(eval 'oracle' if teacher == 'none' else teacher)"/>
+
+  <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen" required="true">
+    <param name="dataset" value="$(arg session_dir)/preferences.log"/>
+    <param name="sync" value="$(arg sync)"/>
+  </node>
+
+  <node if="$(eval teacher != 'none')" pkg="hsbc_alignment" type="synthetic_teacher" name="synthetic_teacher" output="screen">
+    <param name="teacher" value="$(arg teacher)"/>
+    <param name="seed" value="$(arg seed)"/>
+    <param name="delay" value="$(arg teacher_delay)"/>
+  </node>
+
+  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" required="true">
+    <param name="config" value="$(arg config)"/>
+    <param name="session_dir" value="$(arg session_dir)"/>
+    <param name="ttl" value="$(arg ttl)"/>
+    <param name="args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) $(arg args)"/>
+  </node>
+</launch>

@@ -1,0 +1,24 @@
+# Where a learning session stands.
+time stamp
+string task
+string method
+string state              # planning | asking | training | evaluating | paused | done | failed
+string message
+int32 round               # rounds completed
+int32 rounds              # rounds in the session
+int32 asked               # queries asked in the current round so far
+int32 answered
+int32 skipped
+int32 outstanding
+int32 total_labels
+int32 survivors
+int32 members
+float64 mean_disagreement # of the last completed round's batch
+float64 label_agreement
+float64 last_eval_return  # NaN until the first evaluation
+float64 oracle_return     # NaN unless evaluated
+float64 t_rollout         # stage times of the last completed round, seconds
+float64 t_query
+float64 t_train
+float64 t_eval
+float64 t_round

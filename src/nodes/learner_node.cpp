@@ -1,0 +1,21 @@
+// learner: see include/hsbc_alignment/ros/learner_node.hpp
+#include <ros/ros.h>
+
+#include "hsbc_alignment/ros/learner_node.hpp"
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "learner");
+  ros::NodeHandle nh, pnh("~");
+  try {
+    hsbc_ros::LearnerNode node(nh, pnh);
+    ros::AsyncSpinner spinner(2);  // callbacks run beside the session thread
+    spinner.start();
+    const int rc = node.run();
+    ros::Duration(0.5).sleep();  // let the last latched status go out
+    spinner.stop();
+    return rc;
+  } catch (const std::exception& e) {
+    ROS_FATAL("learner: %s", e.what());
+    return 1;
+  }
+}

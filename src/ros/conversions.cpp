@@ -1,0 +1,115 @@
+#include "hsbc_alignment/ros/conversions.hpp"
+
+#include <stdexcept>
+#include <string>
+
+namespace hsbc_ros {
+
+namespace {
+[[noreturn]] void bad(const std::string& field, const std::string& what) {
+  throw std::invalid_argument(field + ": " + what);
+}
+ros::Time stamp(double t) { return t > 0 ? ros::Time(t) : ros::Time(); }
+}  // namespace
+
+hsbc_alignment::Segment to_msg(const hsbc::Segment& s) {
+  hsbc_alignment::Segment m;
+  const int L = s.length(), d = static_cast<int>(s.features.rows());
+  m.traj_seed = s.traj_seed;
+  m.start = s.start;
+  m.length = L;
+  m.feature_dim = d;
+  m.features.assign(s.features.data(), s.features.data() + static_cast<size_t>(d) * L);  // column-major = step-major
+  m.true_reward = s.true_reward;
+  m.nq = static_cast<int>(s.qpos.rows());
+  m.nv = static_cast<int>(s.qvel.rows());
+  m.qpos.assign(s.qpos.data(), s.qpos.data() + s.qpos.size());
+  m.qvel.assign(s.qvel.data(), s.qvel.data() + s.qvel.size());
+  return m;
+}
+
+hsbc::Segment from_msg(const hsbc_alignment::Segment& m) {
+  if (m.length < 1) bad("segment.length", "must be >= 1");
+  if (m.feature_dim < 1) bad("segment.feature_dim", "must be >= 1");
+  const size_t L = static_cast<size_t>(m.length), d = static_cast<size_t>(m.feature_dim);
+  if (m.features.size() != L * d)
+    bad("segment.features", "has " + std::to_string(m.features.size()) + " values, length x feature_dim = " + std::to_string(L * d));
+  if (!m.true_reward.empty() && m.true_reward.size() != L)
+    bad("segment.true_reward", "must be empty or hold one value per step");
+  if (m.nq < 0 || m.nv < 0) bad("segment.nq/nv", "must be >= 0");
+  if (m.qpos.size() != static_cast<size_t>(m.nq) * (m.nq ? L : 0)) bad("segment.qpos", "must hold nq values per step");
+  if (m.qvel.size() != static_cast<size_t>(m.nv) * (m.nv ? L : 0)) bad("segment.qvel", "must hold nv values per step");
+  hsbc::Segment s;
+  s.traj_seed = m.traj_seed;
+  s.start = m.start;
+  s.features = Eigen::Map<const hsbc::MatrixXf>(m.features.data(), m.feature_dim, m.length);
+  s.true_reward = m.true_reward;
+  s.qpos = Eigen::Map<const Eigen::MatrixXd>(m.qpos.data(), m.nq, m.nq ? m.length : 0);
+  s.qvel = Eigen::Map<const Eigen::MatrixXd>(m.qvel.data(), m.nv, m.nv ? m.length : 0);
+  return s;
+}
+
+hsbc_alignment::Query to_msg(const hsbc::Query& q, int64_t group, double posted, double expires) {
+  hsbc_alignment::Query m;
+  m.id = q.id;
+  m.round = q.round;
+  m.group = group;
+  m.disagreement = q.disagreement;
+  m.posted = stamp(posted);
+  m.expires = stamp(expires);
+  m.first = to_msg(q.first);
+  m.second = to_msg(q.second);
+  return m;
+}
+
+hsbc_alignment::Query to_msg(const hsbc::PendingQuery& p) { return to_msg(p.query, p.group, p.posted, p.expires); }
+
+hsbc::Query from_msg(const hsbc_alignment::Query& m) {
+  hsbc::Query q;
+  q.id = m.id;
+  q.round = m.round;
+  q.disagreement = m.disagreement;
+  q.first = from_msg(m.first);
+  q.second = from_msg(m.second);
+  return q;
+}
+
+uint8_t to_answer_code(hsbc::Answer a) { return static_cast<uint8_t>(a); }
+
+bool from_answer_code(uint8_t code, hsbc::Answer& out) {
+  switch (code) {
+    case hsbc_alignment::Answer::FIRST: out = hsbc::Answer::kFirst; return true;
+    case hsbc_alignment::Answer::SECOND: out = hsbc::Answer::kSecond; return true;
+    case hsbc_alignment::Answer::EQUAL: out = hsbc::Answer::kEqual; return true;
+    case hsbc_alignment::Answer::SKIP: out = hsbc::Answer::kSkip; return true;
+    default: return false;
+  }
+}
+
+hsbc_alignment::RewardEnsemble to_msg(const hsbc::RewardEnsemble& e) {
+  hsbc_alignment::RewardEnsemble m;
+  m.members = e.members();
+  m.input_dim = e.input_dim();
+  m.hidden = e.hidden();
+  m.num_params = e.num_params();
+  m.params.reserve(static_cast<size_t>(e.members()) * e.num_params());
+  for (int k = 0; k < e.members(); ++k) m.params.insert(m.params.end(), e.params(k), e.params(k) + e.num_params());
+  return m;
+}
+
+hsbc::RewardEnsemble from_msg(const hsbc_alignment::RewardEnsemble& m) {
+  if (m.members < 1) bad("ensemble.members", "must be >= 1");
+  if (m.input_dim < 1) bad("ensemble.input_dim", "must be >= 1");
+  if (m.hidden < 1) bad("ensemble.hidden", "must be >= 1");
+  hsbc::RewardEnsemble e(m.members, m.input_dim, 0, m.hidden);
+  if (m.num_params != e.num_params())
+    bad("ensemble.num_params", std::to_string(m.num_params) + " does not match the architecture's " + std::to_string(e.num_params()));
+  if (m.params.size() != static_cast<size_t>(m.members) * e.num_params())
+    bad("ensemble.params", "must hold members x num_params values");
+  for (int k = 0; k < m.members; ++k)
+    std::copy(m.params.begin() + static_cast<size_t>(k) * e.num_params(),
+              m.params.begin() + static_cast<size_t>(k + 1) * e.num_params(), e.params(k));
+  return e;
+}
+
+}  // namespace hsbc_ros

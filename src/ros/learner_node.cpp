@@ -1,0 +1,287 @@
+#include "hsbc_alignment/ros/learner_node.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include <hsbc_alignment/SubmitQueries.h>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/ros/conversions.hpp"
+#include "hsbc_alignment/ros/param_loader.hpp"
+
+namespace hsbc_ros {
+
+namespace {
+std::vector<std::string> split_args(const std::string& s) {
+  std::vector<std::string> out;
+  std::istringstream is(s);
+  std::string tok;
+  while (is >> tok) {
+    if (tok.find('=') == std::string::npos) throw std::invalid_argument("parameter ~args: '" + tok + "' is not key=value");
+    out.push_back(tok);
+  }
+  return out;
+}
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+}  // namespace
+
+LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
+  const std::string config_dir = hsbc::default_config_dir();
+  const std::string config = param_or<std::string>(pnh, "config", config_dir + "/session.yaml");
+  std::vector<std::string> overrides = split_args(param_or<std::string>(pnh, "args", ""));
+  const std::string dir = param_or<std::string>(pnh, "session_dir", "");
+  if (!dir.empty()) overrides.push_back("output_dir=" + dir);
+  server_ = param_or<std::string>(pnh, "server", "preference_server");
+  ttl_ = param_or<double>(pnh, "ttl", 0.0);
+  if (!(ttl_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("ttl") + " must be >= 0");
+  cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
+  if (!cfg_.output_dir.empty()) {
+    std::ifstream probe(cfg_.output_dir + "/rounds.csv");
+    if (probe && probe.peek() != std::ifstream::traits_type::eof())
+      throw std::invalid_argument("session_dir '" + cfg_.output_dir +
+                                  "' already holds a session (rounds.csv); choose another directory");
+  }
+  session_ = std::make_unique<hsbc::Session>(cfg_);
+
+  status_.task = cfg_.task.name;
+  status_.method = cfg_.method;
+  status_.rounds = cfg_.rounds;
+  status_.members = cfg_.members;
+  status_.survivors = cfg_.members;
+  status_.last_eval_return = kNaN;
+  status_.oracle_return = kNaN;
+  status_pub_ = pnh.advertise<hsbc_alignment::LearningStatus>("status", 1, true);
+  ensemble_pub_ = pnh.advertise<hsbc_alignment::RewardEnsemble>("ensemble", 1, true);
+  status_srv_ = pnh.advertiseService("get_status", &LearnerNode::on_get_status, this);
+  pause_srv_ = pnh.advertiseService("pause", &LearnerNode::on_pause, this);
+  save_srv_ = pnh.advertiseService("save", &LearnerNode::on_save, this);
+  answers_sub_ = nh.subscribe(server_ + "/answers", 1000, &LearnerNode::on_answer, this);
+  pending_sub_ = nh.subscribe(server_ + "/pending_queries", 10, &LearnerNode::on_pending, this);
+  submit_client_ = nh.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
+  ensemble_snapshot_ = std::make_unique<hsbc::RewardEnsemble>(session_->learner().ensemble());
+  set_state("starting", "waiting for " + server_);
+}
+
+void LearnerNode::on_answer(const hsbc_alignment::Answer::ConstPtr& m) {
+  Event e;
+  if (!from_answer_code(m->answer, e.answer)) return;  // the server never sends one
+  e.id = m->query_id;
+  e.answerer = m->answerer;
+  {
+    std::lock_guard<std::mutex> lk(ev_mu_);
+    events_.push_back(std::move(e));
+  }
+  ev_cv_.notify_one();
+}
+
+void LearnerNode::on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m) {
+  if (m->expired.empty()) return;
+  {
+    std::lock_guard<std::mutex> lk(ev_mu_);
+    for (int64_t id : m->expired) {
+      Event e;
+      e.expired = true;
+      e.id = id;
+      events_.push_back(e);
+    }
+  }
+  ev_cv_.notify_one();
+}
+
+bool LearnerNode::on_get_status(hsbc_alignment::GetStatus::Request&, hsbc_alignment::GetStatus::Response& res) {
+  std::lock_guard<std::mutex> lk(snap_mu_);
+  res.status = status_;
+  return true;
+}
+
+bool LearnerNode::on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res) {
+  paused_ = req.data;
+  res.success = true;
+  res.message = req.data ? "pausing before the next round" : "resumed";
+  ev_cv_.notify_one();
+  return true;
+}
+
+bool LearnerNode::on_save(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
+  res.success = write_ensemble(&res.message);
+  return true;
+}
+
+bool LearnerNode::write_ensemble(std::string* msg) {
+  if (cfg_.output_dir.empty()) {
+    *msg = "no session_dir: nothing to save into";
+    return false;
+  }
+  std::lock_guard<std::mutex> lk(snap_mu_);
+  const std::string path = cfg_.output_dir + "/ensemble.txt", tmp = path + ".tmp";
+  {
+    std::ofstream os(tmp);
+    ensemble_snapshot_->save(os);
+    if (!os) {
+      *msg = "cannot write " + tmp;
+      return false;
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    *msg = "cannot rename " + tmp + " to " + path;
+    return false;
+  }
+  *msg = "saved the ensemble after round " + std::to_string(status_.round) + " to " + path;
+  return true;
+}
+
+void LearnerNode::set_state(const std::string& state, const std::string& message) {
+  hsbc_alignment::LearningStatus s;
+  {
+    std::lock_guard<std::mutex> lk(snap_mu_);
+    status_.state = state;
+    status_.message = message;
+    status_.stamp = ros::Time::now();
+    s = status_;
+  }
+  status_pub_.publish(s);
+}
+
+bool LearnerNode::submit(const std::vector<hsbc::Query>& qs, int64_t group) {
+  hsbc_alignment::SubmitQueries srv;
+  for (const auto& q : qs) srv.request.queries.push_back(to_msg(q));
+  srv.request.group = group;
+  srv.request.ttl = ttl_;
+  if (!submit_client_.isValid())
+    submit_client_ = nh_.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
+  if (!submit_client_.call(srv)) {
+    ROS_WARN_THROTTLE(5, "learner: %s/submit unavailable; retrying", server_.c_str());
+    return false;
+  }
+  if (!srv.response.success) throw std::runtime_error("the preference server refused queries: " + srv.response.message);
+  return true;
+}
+
+void LearnerNode::collect_answers() {
+  std::deque<Event> evs;
+  {
+    std::lock_guard<std::mutex> lk(ev_mu_);
+    evs.swap(events_);
+  }
+  for (const auto& e : evs) {
+    if (e.expired) {  // ask it again, same id
+      if (const hsbc::Query* q = session_->outstanding_query(e.id)) {
+        ROS_INFO("learner: query %lld expired; asking again", static_cast<long long>(e.id));
+        while (ros::ok() && !submit({*q}, e.id)) ros::WallDuration(0.2).sleep();
+      }
+      continue;
+    }
+    std::string why;
+    if (!session_->give_answer(e.id, e.answer, e.answerer, &why))
+      ROS_DEBUG("learner: answer to %lld ignored: %s", static_cast<long long>(e.id), why.c_str());
+  }
+  std::lock_guard<std::mutex> lk(snap_mu_);
+  status_.outstanding = static_cast<int>(session_->outstanding_ids().size());
+}
+
+void LearnerNode::publish_round(const hsbc::RoundRecord& r) {
+  hsbc_alignment::RewardEnsemble em = to_msg(session_->learner().ensemble());
+  em.stamp = ros::Time::now();
+  em.task = cfg_.task.name;
+  em.method = cfg_.method;
+  em.round = r.round + 1;
+  {
+    std::lock_guard<std::mutex> lk(snap_mu_);
+    *ensemble_snapshot_ = session_->learner().ensemble();
+    status_.round = r.round + 1;
+    status_.asked = r.asked;
+    status_.answered = r.answered;
+    status_.skipped = r.skipped;
+    status_.outstanding = 0;
+    status_.total_labels = r.total_labels;
+    status_.survivors = r.survivors;
+    status_.mean_disagreement = r.mean_disagreement;
+    status_.label_agreement = r.label_agreement;
+    if (std::isfinite(r.eval_return)) status_.last_eval_return = r.eval_return;
+    status_.t_rollout = r.t_rollout;
+    status_.t_query = r.t_query;
+    status_.t_train = r.t_train;
+    status_.t_eval = r.t_eval;
+    status_.t_round = r.t_round;
+  }
+  ensemble_pub_.publish(em);
+}
+
+int LearnerNode::run() {
+  // the server first, and the answers topic connected, so that no answer can be published before we listen
+  while (ros::ok() && !ros::service::waitForService(server_ + "/submit", ros::Duration(1.0)))
+    ROS_INFO_THROTTLE(10, "learner: waiting for %s", server_.c_str());
+  while (ros::ok() && answers_sub_.getNumPublishers() == 0) ros::WallDuration(0.05).sleep();
+  if (!ros::ok()) return 0;
+  ROS_INFO("learner: %s on %s, teacher answers from %s, %d rounds, session dir '%s'", cfg_.method.c_str(),
+           cfg_.task.name.c_str(), server_.c_str(), cfg_.rounds, cfg_.output_dir.c_str());
+  try {
+    while (ros::ok() && session_->rounds_done() < cfg_.rounds) {
+      if (paused_) {
+        set_state("paused");
+        while (ros::ok() && paused_) {
+          std::unique_lock<std::mutex> lk(ev_mu_);
+          ev_cv_.wait_for(lk, std::chrono::milliseconds(200));
+        }
+      }
+      set_state("planning", "round " + std::to_string(session_->rounds_done() + 1));
+      session_->begin_round();
+      {
+        std::lock_guard<std::mutex> lk(snap_mu_);
+        status_.asked = status_.answered = status_.skipped = 0;
+      }
+      set_state("asking");
+      std::vector<hsbc::Query> unsent;
+      while (ros::ok()) {
+        collect_answers();
+        if (session_->batch_complete()) break;
+        if (unsent.empty()) unsent = session_->next_queries();
+        if (!unsent.empty()) {
+          if (submit(unsent, unsent.front().id)) {
+            std::lock_guard<std::mutex> lk(snap_mu_);
+            status_.asked += static_cast<int>(unsent.size());
+            unsent.clear();
+          } else {
+            ros::WallDuration(0.2).sleep();
+          }
+          continue;
+        }
+        std::unique_lock<std::mutex> lk(ev_mu_);
+        ev_cv_.wait_for(lk, std::chrono::milliseconds(100), [&] { return !events_.empty(); });
+      }
+      if (!ros::ok()) break;
+      set_state("training");
+      const hsbc::RoundRecord r = session_->end_round();
+      publish_round(r);
+      std::string msg;
+      if (!cfg_.output_dir.empty() && !write_ensemble(&msg)) ROS_WARN("learner: %s", msg.c_str());
+      ROS_INFO("learner: round %d/%d: %d answered (%d skipped), survivors %d/%d, agreement %.3f, train %.2fs, round %.2fs",
+               r.round + 1, cfg_.rounds, r.answered, r.skipped, r.survivors, cfg_.members, r.label_agreement, r.t_train,
+               r.t_round);
+      set_state("asking");
+    }
+    if (!ros::ok()) return 0;
+    set_state("evaluating");
+    const hsbc::SessionSummary s = session_->finish();
+    {
+      std::lock_guard<std::mutex> lk(snap_mu_);
+      status_.last_eval_return = s.learned_return;
+      status_.oracle_return = s.oracle_return;
+    }
+    char b[200];
+    std::snprintf(b, sizeof b, "learned return %.2f, oracle %.2f, pearson %.3f, wall %.1fs", s.learned_return,
+                  s.oracle_return, s.pearson, s.wall_seconds);
+    set_state("done", b);
+    ROS_INFO("learner: done: %s", b);
+  } catch (const std::exception& e) {
+    set_state("failed", e.what());
+    ROS_ERROR("learner: %s", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace hsbc_ros
