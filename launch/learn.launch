@@ -18,6 +18,7 @@
   <arg name="args" default=""/>  <!-- more session overrides, "key=value key=value" (hsbc_session's syntax) -->
   <arg name="ttl" default="0"/>  <!-- seconds a query stays asked before it is asked again; 0: never -->
   <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
+  <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
   <!-- the session's own teacher spec only labels its CSV columns; with a person answering it is unused -->
   <arg name="session_teacher" value="$(eval 'oracle' if teacher == 'none' else teacher)"/>
 
@@ -36,6 +37,7 @@
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
     <param name="ttl" value="$(arg ttl)"/>
+    <param name="resume" value="$(arg resume)"/>
     <param name="args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) $(arg args)"/>
   </node>
 </launch>

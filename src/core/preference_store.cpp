@@ -257,9 +257,20 @@ void PreferenceStore::append(const std::string& line) {
 PreferenceStore::Result PreferenceStore::submit(const std::vector<Query>& queries, int64_t group, double now, double ttl) {
   Result r;
   std::map<int64_t, int> seen;
+  auto same_pair = [](const Query& a, const Query& b) {
+    return a.first.traj_seed == b.first.traj_seed && a.first.start == b.first.start &&
+           a.second.traj_seed == b.second.traj_seed && a.second.start == b.second.start &&
+           a.first.length() == b.first.length();
+  };
+  std::vector<const Query*> fresh;
   for (const auto& q : queries) {
     const std::string who = "query " + std::to_string(q.id);
     if (q.id < 0) return {false, who + ": ids must be >= 0"};
+    auto p = pending_.find(q.id);
+    if (p != pending_.end() && !seen.count(q.id) && same_pair(p->second.query, q)) {  // a repeated submission
+      seen[q.id] = 1;
+      continue;
+    }
     if (pending_.count(q.id) || answered_.count(q.id) || seen.count(q.id))
       return {false, who + ": id already " + (answered_.count(q.id) ? "answered" : "pending")};
     seen[q.id] = 1;
@@ -267,8 +278,10 @@ PreferenceStore::Result PreferenceStore::submit(const std::vector<Query>& querie
     if (q.first.features.rows() != q.second.features.rows() || q.first.length() != q.second.length())
       return {false, who + ": the two segments differ in shape"};
     if (!(ttl >= 0) || !std::isfinite(ttl)) return {false, "ttl must be >= 0 (0: never expires)"};
+    fresh.push_back(&q);
   }
-  for (const auto& q : queries) {
+  for (const Query* qp : fresh) {
+    const Query& q = *qp;
     PendingQuery p;
     p.query = q;
     p.group = group;
@@ -278,7 +291,8 @@ PreferenceStore::Result PreferenceStore::submit(const std::vector<Query>& querie
     expired_.erase(q.id);
     pending_[q.id] = std::move(p);
   }
-  return {true, "submitted " + std::to_string(queries.size()) + " queries"};
+  return {true, "submitted " + std::to_string(fresh.size()) + " queries" +
+                    (fresh.size() < queries.size() ? " (" + std::to_string(queries.size() - fresh.size()) + " already pending)" : "")};
 }
 
 PreferenceStore::Result PreferenceStore::answer(int64_t id, Answer a, const std::string& answerer, double now) {

@@ -111,6 +111,8 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   }
 }
 
+void Session::make_output_dir(const std::string& path) { make_dirs(path); }
+
 uint64_t Session::teacher_seed(uint64_t session_seed) { return mix_seed(session_seed, 0x54434852); }
 
 std::string Session::csv_header() {

@@ -37,12 +37,31 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   server_ = param_or<std::string>(pnh, "server", "preference_server");
   ttl_ = param_or<double>(pnh, "ttl", 0.0);
   if (!(ttl_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("ttl") + " must be >= 0");
+  const bool resume = param_or<bool>(pnh, "resume", false);
   cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
+  if (resume && cfg_.output_dir.empty()) throw std::invalid_argument("parameter ~resume needs a session_dir");
   if (!cfg_.output_dir.empty()) {
+    // the settings of the session, kept so that a resume continues the same session
+    std::ostringstream settings;
+    settings << "config " << config << "\n";
+    for (const auto& o : overrides) settings << o << "\n";
+    const std::string settings_path = cfg_.output_dir + "/learner_args.txt";
     std::ifstream probe(cfg_.output_dir + "/rounds.csv");
-    if (probe && probe.peek() != std::ifstream::traits_type::eof())
+    const bool used = probe && probe.peek() != std::ifstream::traits_type::eof();
+    if (!resume && used)
       throw std::invalid_argument("session_dir '" + cfg_.output_dir +
-                                  "' already holds a session (rounds.csv); choose another directory");
+                                  "' already holds a session (rounds.csv); resume it (resume:=true) or choose another directory");
+    if (resume) {
+      std::ifstream in(settings_path);
+      std::stringstream before;
+      before << in.rdbuf();
+      if (in && before.str() != settings.str())
+        throw std::invalid_argument("~resume: the settings differ from the session's (" + settings_path + "):\n" +
+                                    before.str() + "now:\n" + settings.str());
+      load_recorded(param_or<std::string>(pnh, "dataset", cfg_.output_dir + "/preferences.log"));
+    }
+    hsbc::Session::make_output_dir(cfg_.output_dir);
+    std::ofstream(settings_path) << settings.str();
   }
   session_ = std::make_unique<hsbc::Session>(cfg_);
 
@@ -63,6 +82,51 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   submit_client_ = nh.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
   ensemble_snapshot_ = std::make_unique<hsbc::RewardEnsemble>(session_->learner().ensemble());
   set_state("starting", "waiting for " + server_);
+}
+
+void LearnerNode::load_recorded(const std::string& dataset) {
+  std::ifstream probe(dataset);
+  if (!probe) {
+    ROS_WARN("learner: resume: no dataset at %s; starting from the first round", dataset.c_str());
+    return;
+  }
+  const hsbc::DatasetContents c = hsbc::read_dataset(dataset);
+  for (const auto& q : c.queries) recorded_[q.query.id].query = q.query;
+  for (const auto& a : c.answers) {
+    Recorded& r = recorded_[a.query.id];
+    r.answered = true;
+    r.answer = a.answer;
+    r.answerer = a.answerer;
+  }
+  for (int64_t id : c.expired) {  // expired unanswered: asked again
+    auto it = recorded_.find(id);
+    if (it != recorded_.end() && !it->second.answered) recorded_.erase(it);
+  }
+  ROS_INFO("learner: resume: %zu recorded queries, %zu answered", recorded_.size(), c.answers.size());
+}
+
+std::vector<hsbc::Query> LearnerNode::replay(std::vector<hsbc::Query> qs) {
+  if (recorded_.empty()) return qs;
+  std::vector<hsbc::Query> ask;
+  for (auto& q : qs) {
+    auto it = recorded_.find(q.id);
+    if (it == recorded_.end()) {
+      ask.push_back(std::move(q));
+      continue;
+    }
+    const hsbc::Query& r = it->second.query;
+    if (r.first.traj_seed != q.first.traj_seed || r.first.start != q.first.start ||
+        r.second.traj_seed != q.second.traj_seed || r.second.start != q.second.start)
+      throw std::runtime_error("resume: query " + std::to_string(q.id) +
+                               " is not the recorded one (were the settings or the build changed?)");
+    if (it->second.answered) {
+      std::string why;
+      if (!session_->give_answer(q.id, it->second.answer, it->second.answerer, &why))
+        throw std::runtime_error("resume: recorded answer to query " + std::to_string(q.id) + " refused: " + why);
+    }  // else: asked before the crash and still pending at the server: its answer will come
+    recorded_.erase(it);
+  }
+  return ask;
 }
 
 void LearnerNode::on_answer(const hsbc_alignment::Answer::ConstPtr& m) {
@@ -238,7 +302,8 @@ int LearnerNode::run() {
       while (ros::ok()) {
         collect_answers();
         if (session_->batch_complete()) break;
-        if (unsent.empty()) unsent = session_->next_queries();
+        if (unsent.empty()) unsent = replay(session_->next_queries());
+        if (session_->batch_complete()) continue;
         if (!unsent.empty()) {
           if (submit(unsent, unsent.front().id)) {
             std::lock_guard<std::mutex> lk(snap_mu_);

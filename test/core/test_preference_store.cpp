@@ -72,6 +72,10 @@ TEST(PreferenceStore, AnswersAreOnDiskWhenAcknowledgedAndSurviveAReopen) {
   }
   PreferenceStore again(f.path);
   ASSERT_EQ(again.pending().size(), 2u);
+  const std::string before = f.text();
+  EXPECT_TRUE(again.submit({qs[0]}, 7, 13.0, 0).ok) << "a repeated submission of a pending query is accepted";
+  EXPECT_EQ(f.text(), before) << "... and not recorded twice";
+  EXPECT_FALSE(again.submit({qs[1]}, 7, 13.0, 0).ok) << "an answered id is refused";
   EXPECT_EQ(again.pending()[0]->query.id, 0);
   EXPECT_EQ(again.pending()[1]->query.id, 2);
   EXPECT_EQ(again.pending()[1]->group, 7);

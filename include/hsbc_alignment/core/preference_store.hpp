@@ -55,7 +55,8 @@ class PreferenceStore {
   PreferenceStore& operator=(const PreferenceStore&) = delete;
 
   /// Adds queries to the pending book (and the dataset). Refused as a whole, with a message, when an id is already
-  /// known (pending or answered), a segment is empty or the two segments differ in shape.
+  /// answered or pending with another pair, a segment is empty or the two segments differ in shape. A query
+  /// submitted again while pending (a learner that crashed mid-call) is accepted and not recorded twice.
   Result submit(const std::vector<Query>& queries, int64_t group, double now, double ttl);
   /// Takes one answer. Refused, changing nothing, for an unknown id, an id already answered or expired, or an
   /// empty answerer. On success the record is on disk when this returns.

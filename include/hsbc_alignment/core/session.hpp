@@ -103,6 +103,8 @@ class Session {
   /// The seed of the session's own teacher: an outside teacher seeded so answers the same as run_round's.
   static uint64_t teacher_seed(const SessionConfig& c) { return teacher_seed(c.seed); }
   static uint64_t teacher_seed(uint64_t session_seed);
+  /// Creates a directory and its parents (std::runtime_error naming it when that fails).
+  static void make_output_dir(const std::string& path);
   static std::string csv_header();
   static std::string csv_row(const RoundRecord& r);
 

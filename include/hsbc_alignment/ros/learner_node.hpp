@@ -4,7 +4,13 @@
 // callbacks only queue answers or read snapshots, so none of them waits for training or for a human.
 //   params    ~config (session YAML; default: the package's config/session.yaml), ~args (overrides, the session
 //             executable's "key=value ..." syntax, e.g. "task=cartpole teacher=flips:2 seed=3"), ~session_dir
-//             (overrides output_dir), ~server (default "preference_server"), ~ttl (s a query stays asked; 0: never)
+//             (overrides output_dir), ~server (default "preference_server"), ~ttl (s a query stays asked; 0: never),
+//             ~resume (bool: continue the session in session_dir after a crash or a kill), ~dataset (the server's
+//             dataset; default <session_dir>/preferences.log)
+// Resume re-runs the completed rounds with the recorded answers instead of asking (the session is deterministic
+// given its answers, so it reaches exactly the state it had), then goes on asking; a query asked but not yet
+// answered before the crash is waited for, not asked again. The session's settings are kept in
+// <session_dir>/learner_args.txt and must not change across a resume.
 //   topics    ~status (LearningStatus, latched, at every stage), ~ensemble (RewardEnsemble, latched, every round)
 //   services  ~get_status (GetStatus), ~pause (std_srvs/SetBool: true pauses before the next round), ~save
 //             (std_srvs/Trigger: writes the last round's ensemble to <session_dir>/ensemble.txt)
@@ -15,6 +21,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 
@@ -49,6 +56,9 @@ class LearnerNode {
   bool on_save(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res);
 
   bool submit(const std::vector<hsbc::Query>& qs, int64_t group);
+  /// Resume: hands recorded answers to the session for queries answered before; returns the queries still to ask.
+  std::vector<hsbc::Query> replay(std::vector<hsbc::Query> qs);
+  void load_recorded(const std::string& dataset);
   void collect_answers();
   void set_state(const std::string& state, const std::string& message = "");
   void publish_round(const hsbc::RoundRecord& r);
@@ -68,6 +78,14 @@ class LearnerNode {
   std::condition_variable ev_cv_;
   std::deque<Event> events_;
   std::atomic<bool> paused_{false};
+
+  struct Recorded {
+    bool answered = false;
+    hsbc::Answer answer = hsbc::Answer::kFirst;
+    std::string answerer;
+    hsbc::Query query;
+  };
+  std::map<int64_t, Recorded> recorded_;      // resume: every query of the dataset, with its answer if any
 
   std::mutex snap_mu_;                        // guards the snapshots read by callbacks
   hsbc_alignment::LearningStatus status_;

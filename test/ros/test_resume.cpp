@@ -1,0 +1,118 @@
+// rostest: crash and resume. The learner is started, killed with SIGKILL in the middle of the session, and started
+// again with resume: it continues from the last completed round, no answered label is lost or asked twice (the
+// dataset has no gap and no duplicate), and the session ends as the uninterrupted ROS-free session does.
+#include <gtest/gtest.h>
+#include <ros/ros.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <hsbc_alignment/LearningStatus.h>
+#include <hsbc_alignment/RewardEnsemble.h>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/preference_store.hpp"
+#include "hsbc_alignment/core/session.hpp"
+
+namespace {
+pid_t start_learner(const std::string& dir, const std::string& args, bool resume) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const std::string a1 = "_session_dir:=" + dir, a2 = "_args:=" + args, a3 = std::string("_resume:=") + (resume ? "true" : "false");
+    execl(HSBC_LEARNER_EXE, HSBC_LEARNER_EXE, "__name:=learner", a1.c_str(), a2.c_str(), a3.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return pid;
+}
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::istringstream is(s);
+  std::string t;
+  while (is >> t) out.push_back(t);
+  return out;
+}
+}  // namespace
+
+TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
+  ros::NodeHandle nh, pnh("~");
+  std::string dir, args;
+  ASSERT_TRUE(pnh.getParam("session_dir", dir));
+  ASSERT_TRUE(pnh.getParam("args", args));
+  hsbc_alignment::LearningStatus last;
+  hsbc_alignment::RewardEnsemble ens;
+  auto s1 = nh.subscribe<hsbc_alignment::LearningStatus>("/learner/status", 100,
+                                                         [&](const hsbc_alignment::LearningStatus::ConstPtr& m) { last = *m; });
+  auto s2 = nh.subscribe<hsbc_alignment::RewardEnsemble>("/learner/ensemble", 10,
+                                                         [&](const hsbc_alignment::RewardEnsemble::ConstPtr& m) { ens = *m; });
+  auto spin_until = [&](auto pred, double seconds) {
+    const ros::WallTime t0 = ros::WallTime::now();
+    while (ros::ok() && !pred() && (ros::WallTime::now() - t0).toSec() < seconds) {
+      ros::spinOnce();
+      ros::WallDuration(0.005).sleep();
+    }
+    return pred();
+  };
+
+  pid_t pid = start_learner(dir, args, false);
+  ASSERT_GT(pid, 0);
+  // kill it in the middle of round 4, after three completed rounds
+  ASSERT_TRUE(spin_until([&] { return last.round >= 3 && last.state != "starting"; }, 120)) << last.state;
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFSIGNALED(st));
+  const int killed_after = last.round;
+  ASSERT_LT(killed_after, 6) << "the session ended before the kill";
+
+  // a fresh start in the same directory is refused (it would overwrite the session)
+  pid = start_learner(dir, args, false);
+  waitpid(pid, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "starting over an existing session must fail";
+
+  last = hsbc_alignment::LearningStatus();
+  pid = start_learner(dir, args, true);
+  ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
+  waitpid(pid, &st, 0);
+  ASSERT_EQ(last.state, "done") << last.message;
+  EXPECT_EQ(last.round, 6);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+
+  // the dataset: every query asked once, answered once, ids without a gap
+  const hsbc::DatasetContents ds = hsbc::read_dataset(dir + "/preferences.log");
+  std::map<int64_t, hsbc::Answer> answers;
+  std::set<int64_t> asked;
+  for (const auto& q : ds.queries) EXPECT_TRUE(asked.insert(q.query.id).second) << "query " << q.query.id << " asked twice";
+  for (const auto& a : ds.answers) {
+    EXPECT_EQ(answers.count(a.query.id), 0u) << "query " << a.query.id << " answered twice";
+    answers[a.query.id] = a.answer;
+  }
+  ASSERT_FALSE(answers.empty());
+  EXPECT_EQ(answers.begin()->first, 0);
+  EXPECT_EQ(answers.rbegin()->first, static_cast<int64_t>(answers.size()) - 1) << "a gap in the answered ids";
+  EXPECT_EQ(answers.size(), asked.size());
+
+  // the same session without ROS and without a crash
+  auto ov = split(args);
+  ov.push_back("output_dir=");
+  const hsbc::SessionConfig cfg = hsbc::load_session(hsbc::default_config_dir() + "/session.yaml", ov, hsbc::default_config_dir());
+  hsbc::Session ref(cfg);
+  for (int r = 0; r < cfg.rounds; ++r) ref.run_round();
+  ASSERT_EQ(ref.learner().labels().size(), answers.size());
+  for (const auto& l : ref.learner().labels()) EXPECT_EQ(answers[l.query.id], l.answer) << "query " << l.query.id;
+  ASSERT_TRUE(spin_until([&] { return ens.round == 6; }, 5));
+  std::vector<float> ref_params;
+  for (int m = 0; m < cfg.members; ++m)
+    ref_params.insert(ref_params.end(), ref.learner().ensemble().params(m),
+                      ref.learner().ensemble().params(m) + ref.learner().ensemble().num_params());
+  EXPECT_EQ(ens.params, ref_params) << "the resumed session ends where the uninterrupted one does";
+}
+
+int main(int argc, char** argv) {
+  testing::InitGoogleTest(&argc, argv);
+  ros::init(argc, argv, "test_ros_resume");
+  return RUN_ALL_TESTS();
+}
