@@ -257,10 +257,13 @@ void PreferenceStore::append(const std::string& line) {
 PreferenceStore::Result PreferenceStore::submit(const std::vector<Query>& queries, int64_t group, double now, double ttl) {
   Result r;
   std::map<int64_t, int> seen;
-  auto same_pair = [](const Query& a, const Query& b) {
-    return a.first.traj_seed == b.first.traj_seed && a.first.start == b.first.start &&
-           a.second.traj_seed == b.second.traj_seed && a.second.start == b.second.start &&
-           a.first.length() == b.first.length();
+  auto same_segment = [](const Segment& a, const Segment& b) {
+    return a.traj_seed == b.traj_seed && a.start == b.start && a.features.rows() == b.features.rows() &&
+           a.features.cols() == b.features.cols() && (a.features.array() == b.features.array()).all() &&
+           a.true_reward == b.true_reward;
+  };
+  auto same_pair = [&](const Query& a, const Query& b) {
+    return same_segment(a.first, b.first) && same_segment(a.second, b.second);
   };
   std::vector<const Query*> fresh;
   for (const auto& q : queries) {

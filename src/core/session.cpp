@@ -302,6 +302,33 @@ RoundRecord Session::end_round() {
   return rec;
 }
 
+RoundRecord Session::replay_round(const std::vector<LabeledQuery>& batch) {
+  if (in_round_) throw std::logic_error("replay_round: round " + std::to_string(round_) + " is open");
+  if (round_ >= cfg_.rounds) throw std::logic_error("replay_round: all " + std::to_string(cfg_.rounds) + " rounds done");
+  cur_ = OpenRound{};
+  cur_.t_start = Clock::now();
+  cur_.rec.round = round_;
+  in_round_ = true;
+  for (const auto& l : batch) {
+    if (l.query.first.features.rows() != task_->feature_dim())
+      bad("replay", "query " + std::to_string(l.query.id) + " has " + std::to_string(l.query.first.features.rows()) +
+                        " features; the task's reward input has " + std::to_string(task_->feature_dim()));
+    ++cur_.rec.asked;
+    if (l.answer == Answer::kSkip) {
+      ++cur_.rec.skipped;
+      continue;
+    }
+    if (l.answer == Answer::kEqual) ++cur_.rec.equal;
+    if (!l.query.first.true_reward.empty() && !l.query.second.true_reward.empty()) {
+      const bool truth_first = l.query.first.mean_true_reward() >= l.query.second.mean_true_reward();
+      if ((l.answer == Answer::kFirst && !truth_first) || (l.answer == Answer::kSecond && truth_first)) ++cur_.rec.false_labels;
+    }
+    cur_.dsum += l.query.disagreement;
+    cur_.batch.push_back(l);
+  }
+  return end_round();
+}
+
 RoundRecord Session::run_round() {
   begin_round();
   const std::string answerer = "teacher:" + cfg_.teacher;

@@ -38,6 +38,19 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   ttl_ = param_or<double>(pnh, "ttl", 0.0);
   if (!(ttl_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("ttl") + " must be >= 0");
   const bool resume = param_or<bool>(pnh, "resume", false);
+  replay_path_ = param_or<std::string>(pnh, "replay", "");
+  if (!replay_path_.empty()) {
+    if (resume) throw std::invalid_argument("parameters ~replay and ~resume exclude each other");
+    const hsbc::DatasetContents c = hsbc::read_dataset(replay_path_);
+    std::map<int64_t, int> round_of;
+    for (const auto& q : c.queries) round_of[q.query.id] = q.query.round;
+    for (const auto& a : c.answers) replay_[round_of[a.query.id]].push_back(a);
+    if (replay_.empty()) throw std::invalid_argument("parameter ~replay: '" + replay_path_ + "' holds no answer");
+    for (auto& kv : replay_)
+      std::stable_sort(kv.second.begin(), kv.second.end(),
+                       [](const hsbc::LabeledQuery& x, const hsbc::LabeledQuery& y) { return x.query.id < y.query.id; });
+    overrides.push_back("rounds=" + std::to_string(replay_.size()));
+  }
   cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
   if (resume && cfg_.output_dir.empty()) throw std::invalid_argument("parameter ~resume needs a session_dir");
   if (!cfg_.output_dir.empty()) {
@@ -275,6 +288,27 @@ void LearnerNode::publish_round(const hsbc::RoundRecord& r) {
 }
 
 int LearnerNode::run() {
+  if (!replay_path_.empty()) {
+    ROS_INFO("learner: replaying %zu recorded rounds from %s (%s on %s)", replay_.size(), replay_path_.c_str(),
+             cfg_.method.c_str(), cfg_.task.name.c_str());
+    try {
+      for (const auto& kv : replay_) {
+        if (!ros::ok()) return 0;
+        set_state("replaying", "recorded round " + std::to_string(kv.first));
+        const hsbc::RoundRecord r = session_->replay_round(kv.second);
+        publish_round(r);
+        std::string msg;
+        if (!cfg_.output_dir.empty() && !write_ensemble(&msg)) ROS_WARN("learner: %s", msg.c_str());
+        ROS_INFO("learner: replayed round %d/%d: %d labels (%d false by the ground truth), survivors %d/%d, train %.2fs",
+                 r.round + 1, cfg_.rounds, r.answered, r.false_labels, r.survivors, cfg_.members, r.t_train);
+      }
+      return finish();
+    } catch (const std::exception& e) {
+      set_state("failed", e.what());
+      ROS_ERROR("learner: %s", e.what());
+      return 1;
+    }
+  }
   // the server first, and the answers topic connected, so that no answer can be published before we listen
   while (ros::ok() && !ros::service::waitForService(server_ + "/submit", ros::Duration(1.0)))
     ROS_INFO_THROTTLE(10, "learner: waiting for %s", server_.c_str());
@@ -329,23 +363,27 @@ int LearnerNode::run() {
       set_state("asking");
     }
     if (!ros::ok()) return 0;
-    set_state("evaluating");
-    const hsbc::SessionSummary s = session_->finish();
-    {
-      std::lock_guard<std::mutex> lk(snap_mu_);
-      status_.last_eval_return = s.learned_return;
-      status_.oracle_return = s.oracle_return;
-    }
-    char b[200];
-    std::snprintf(b, sizeof b, "learned return %.2f, oracle %.2f, pearson %.3f, wall %.1fs", s.learned_return,
-                  s.oracle_return, s.pearson, s.wall_seconds);
-    set_state("done", b);
-    ROS_INFO("learner: done: %s", b);
+    return finish();
   } catch (const std::exception& e) {
     set_state("failed", e.what());
     ROS_ERROR("learner: %s", e.what());
     return 1;
   }
+}
+
+int LearnerNode::finish() {
+  set_state("evaluating");
+  const hsbc::SessionSummary s = session_->finish();
+  {
+    std::lock_guard<std::mutex> lk(snap_mu_);
+    status_.last_eval_return = s.learned_return;
+    status_.oracle_return = s.oracle_return;
+  }
+  char b[200];
+  std::snprintf(b, sizeof b, "learned return %.2f, oracle %.2f, pearson %.3f, wall %.1fs", s.learned_return,
+                s.oracle_return, s.pearson, s.wall_seconds);
+  set_state("done", b);
+  ROS_INFO("learner: done: %s", b);
   return 0;
 }
 

@@ -125,6 +125,37 @@ TEST(ClosedLoop, OutsideAnswerersInAnyOrderGiveTheSameSession) {
   EXPECT_EQ(a.learner().ensemble().all_params(), b.learner().ensemble().all_params());
 }
 
+// Replaying a session's answered batches (as replay.launch does with a recorded dataset) rebuilds its ensemble.
+TEST(ClosedLoop, ReplayingTheRecordedLabelsRebuildsTheEnsemble) {
+  SessionConfig c = small(2, "flips:2", 0.2);
+  c.rounds = 4;
+  c.eval_oracle = false;
+  c.task.eval_length = 20;
+  c.task.train_length = 60;
+  c.max_rollouts_per_round = 3;
+  Session live(c);
+  std::vector<std::vector<LabeledQuery>> batches;
+  std::vector<int> survivors;
+  for (int r = 0; r < c.rounds; ++r) {
+    const size_t before = live.learner().labels().size();
+    survivors.push_back(live.run_round().survivors);
+    batches.emplace_back(live.learner().labels().begin() + before, live.learner().labels().end());
+  }
+  Session replay(c);
+  for (int r = 0; r < c.rounds; ++r) {
+    std::vector<LabeledQuery> b = batches[r];
+    ASSERT_FALSE(b.empty());
+    LabeledQuery skipped = b.front();
+    skipped.answer = Answer::kSkip;  // a recorded skip is dropped, as when it was asked
+    b.push_back(skipped);
+    const RoundRecord rec = replay.replay_round(b);
+    EXPECT_EQ(rec.survivors, survivors[r]) << r;
+    EXPECT_EQ(rec.skipped, 1);
+  }
+  EXPECT_EQ(replay.learner().ensemble().all_params(), live.learner().ensemble().all_params());
+  EXPECT_THROW(replay.replay_round(batches[0]), std::logic_error) << "every round is done";
+}
+
 TEST(ClosedLoop, WalkerAndHumanoidSessionsRunEndToEnd) {
   const std::string dir = HSBC_TEST_CONFIG_DIR;
   for (const std::string task : {"walker", "humanoid"}) {

@@ -88,6 +88,9 @@ class Session {
   std::vector<int64_t> outstanding_ids() const;
   const Query* outstanding_query(int64_t id) const;
   RoundRecord end_round();
+  /// Learns from an already answered batch instead of planning and asking (replaying a recorded dataset, e.g. of
+  /// human labels): the batch is cut, trained on, filtered and evaluated like a round's. SKIP answers are dropped.
+  RoundRecord replay_round(const std::vector<LabeledQuery>& batch);
   /// Runs all remaining rounds and the final evaluation; on_round is called after each round.
   SessionSummary run(const std::function<void(const RoundRecord&)>& on_round = {});
   /// The final evaluation (learned and, if configured, oracle return) and the summary files; run() ends with it.

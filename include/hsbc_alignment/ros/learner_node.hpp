@@ -6,7 +6,8 @@
 //             executable's "key=value ..." syntax, e.g. "task=cartpole teacher=flips:2 seed=3"), ~session_dir
 //             (overrides output_dir), ~server (default "preference_server"), ~ttl (s a query stays asked; 0: never),
 //             ~resume (bool: continue the session in session_dir after a crash or a kill), ~dataset (the server's
-//             dataset; default <session_dir>/preferences.log)
+//             dataset; default <session_dir>/preferences.log), ~replay (a recorded preference dataset: learn
+//             from its answers, round by round as they were asked, instead of asking; no server needed)
 // Resume re-runs the completed rounds with the recorded answers instead of asking (the session is deterministic
 // given its answers, so it reaches exactly the state it had), then goes on asking; a query asked but not yet
 // answered before the crash is waited for, not asked again. The session's settings are kept in
@@ -60,6 +61,7 @@ class LearnerNode {
   std::vector<hsbc::Query> replay(std::vector<hsbc::Query> qs);
   void load_recorded(const std::string& dataset);
   void collect_answers();
+  int finish();  // final evaluation and summary; the exit code
   void set_state(const std::string& state, const std::string& message = "");
   void publish_round(const hsbc::RoundRecord& r);
   bool write_ensemble(std::string* msg);
@@ -86,6 +88,8 @@ class LearnerNode {
     hsbc::Query query;
   };
   std::map<int64_t, Recorded> recorded_;      // resume: every query of the dataset, with its answer if any
+  std::map<int, std::vector<hsbc::LabeledQuery>> replay_;  // replay: the recorded answers by the round they were asked in
+  std::string replay_path_;
 
   std::mutex snap_mu_;                        // guards the snapshots read by callbacks
   hsbc_alignment::LearningStatus status_;

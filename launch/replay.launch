@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<!-- Learns again from a recorded preference dataset (preferences.log of an earlier session, e.g. of human labels),
+     round by round as the queries were asked: no teacher, no preference server. Any method and gamma, e.g.
+       roslaunch hsbc_alignment replay.launch dataset:=sessions/X/preferences.log method:=bt session_dir:=/tmp/r -->
+<launch>
+  <arg name="dataset"/>
+  <arg name="task" default="cartpole"/>
+  <arg name="method" default="hsbc"/>
+  <arg name="gamma" default="0.2"/>
+  <arg name="seed" default="1"/>
+  <arg name="threads" default="2"/>
+  <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_replay)"/>
+  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
+  <arg name="args" default=""/>
+  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" required="true">
+    <param name="config" value="$(arg config)"/>
+    <param name="session_dir" value="$(arg session_dir)"/>
+    <param name="replay" value="$(arg dataset)"/>
+    <param name="args" value="task=$(arg task) method=$(arg method) gamma=$(arg gamma) seed=$(arg seed) threads=$(arg threads) $(arg args)"/>
+  </node>
+</launch>
