@@ -70,6 +70,9 @@ foreach(node preference_server synthetic_teacher learner)
   target_link_libraries(${node} hsbc_ros)
 endforeach()
 
+add_executable(hsbc_bench_prefs bench/bench_prefs.cpp)
+target_link_libraries(hsbc_bench_prefs hsbc_ros)
+
 add_executable(hsbc_bench_mppi bench/bench_mppi.cpp)
 target_link_libraries(hsbc_bench_mppi hsbc_config)
 add_executable(hsbc_bench_train bench/bench_train.cpp)
@@ -78,7 +81,7 @@ add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
 install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session preference_server synthetic_teacher learner
-  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle
+  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
