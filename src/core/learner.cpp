@@ -162,6 +162,9 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
   ++batches_;
 }
 
+// dL/dS_k of the surrogate term -log sigmoid(kappa (S_k - mu c_k)).
+double HsbcLearner::dloss_dsoft(double S, int cut) const { return -s_.kappa * (1.0 - sigmoid(s_.kappa * (S - s_.mu * cut))); }
+
 // d(loss)/d(per-state output) of one batch's surrogate term, given g = dL/dS_k and the batch's return differences.
 void HsbcLearner::surrogate_output_gradient(const PackedBatch& b, const std::vector<float>& diff, double g,
                                            Eigen::Matrix<float, 1, Eigen::Dynamic>& dout) const {
@@ -197,9 +200,8 @@ double HsbcLearner::train_member(int m, int& steps) {
         return_differences(ensemble_, m, b, ws, diff);
         double S = 0;
         for (int j = 0; j < b.pairs(); ++j) S += sigmoid(s_.beta * b.sign[j] * diff[j]);
-        const double z = s_.kappa * (S - s_.mu * b.cut);
-        const double g = -s_.kappa * (1.0 - sigmoid(z));  // dL/dS_k
-        loss += -log_sigmoid(z);
+        loss += -log_sigmoid(s_.kappa * (S - s_.mu * b.cut));
+        const double g = dloss_dsoft(S, b.cut);
         surrogate_output_gradient(b, diff, g, dout);
         ensemble_.backward(m, b.x, dout, ws, grad.data());
       }
@@ -254,7 +256,7 @@ double HsbcLearner::train_member(int m, int& steps) {
       }
       active[k] = short_by[k] > 0 ? 1 : 0;
       if (s_.train_met_batches && !active[k]) {  // ws still holds this batch's forward pass
-        const double g = -s_.kappa * (1.0 - sigmoid(s_.kappa * (S - s_.mu * b.cut)));
+        const double g = dloss_dsoft(S, b.cut);
         surrogate_output_gradient(b, diffs[k], g, dout);
         ensemble_.backward(m, b.x, dout, ws, met_grad.data());
       }
@@ -344,7 +346,7 @@ double HsbcLearner::train_member(int m, int& steps) {
     for (int i = 0; i < nl; ++i) {
       const PackedBatch& b = packed_[live[i].batch];
       const int k = live[i].batch, L = b.length;
-      const double g = -s_.kappa * (1.0 - sigmoid(s_.kappa * (S[k] - s_.mu * b.cut)));  // dL/dS_k
+      const double g = dloss_dsoft(S[k], b.cut);
       const double sj = sigmoid(s_.beta * b.sign[live[i].pair] * ldiff[i]);
       const float per = static_cast<float>(g * s_.beta * b.sign[live[i].pair] * sj * (1.0 - sj) / L);
       dout.segment(c, L).setConstant(per);

@@ -121,6 +121,7 @@ class HsbcLearner : public PreferenceLearner {
 
  private:
   double train_member(int m, int& steps);
+  double dloss_dsoft(double S, int cut) const;
   void surrogate_output_gradient(const PackedBatch& b, const std::vector<float>& diff, double g,
                                  Eigen::Matrix<float, 1, Eigen::Dynamic>& dout) const;
   HsbcSettings s_;
