@@ -39,6 +39,7 @@ add_library(hsbc_core
   src/core/learner.cpp
   src/core/teacher.cpp
   src/core/query.cpp
+  src/core/rollout_provider.cpp
   src/core/evaluation.cpp
   src/core/session.cpp
   src/core/preference_store.cpp

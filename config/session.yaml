@@ -12,6 +12,7 @@ members: 16               # M
 batch_size: 10            # N
 buffer_size: 20
 max_rollouts_per_round: 12
+parallel_rollouts: 1      # rollouts planned at once per wave (e.g. one per planner node); 1: the reference
 buffer_resample: 40       # extra buffer-vs-buffer pairs per rollout while short of candidates (0: reference)
 eval_every: 0             # 0: evaluate after the last round only
 eval_rollouts: 1

@@ -230,6 +230,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   r.get("batch_size", c.batch_size);
   r.get("buffer_size", c.buffer_size);
   r.get("max_rollouts_per_round", c.max_rollouts_per_round);
+  r.get("parallel_rollouts", c.parallel_rollouts);
   r.get("buffer_resample", c.buffer_resample);
   r.get("eval_every", c.eval_every);
   r.get("eval_rollouts", c.eval_rollouts);

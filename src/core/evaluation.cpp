@@ -30,15 +30,9 @@ double pearson(const std::vector<double>& a, const std::vector<double>& b) {
   return sab / std::sqrt(saa * sbb);
 }
 
-EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed,
-                    const RewardEnsemble* scored) {
+std::vector<RolloutRequest> evaluation_requests(const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed) {
   s.validate();
-  if (!planner.task().has_true_reward())
-    throw std::invalid_argument("evaluation: task '" + planner.task().spec().name + "' has no ground-truth reward");
-  const auto t0 = std::chrono::steady_clock::now();
-  EvalResult r;
-  const RewardEnsemble* corr = ensemble ? ensemble : scored;
-  MlpWorkspace ws;
+  std::vector<RolloutRequest> reqs;
   for (int i = 0; i < s.rollouts; ++i) {
     RolloutRequest req;
     req.mode = PolicyMode::kMppi;
@@ -46,7 +40,15 @@ EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const 
     req.mppi = s.mppi;
     req.length = s.length;
     req.seed = mix_seed(seed, 0x4556414C, static_cast<uint64_t>(i));
-    const Trajectory t = planner.rollout(req);
+    reqs.push_back(req);
+  }
+  return reqs;
+}
+
+EvalResult score_evaluation(const std::vector<Trajectory>& rollouts, const RewardEnsemble* corr, const EvalSettings& s) {
+  EvalResult r;
+  MlpWorkspace ws;
+  for (const Trajectory& t : rollouts) {
     r.returns.push_back(t.true_return());
     double p = std::numeric_limits<double>::quiet_NaN();
     if (corr) {
@@ -58,6 +60,7 @@ EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const 
     }
     r.pearson.push_back(p);
   }
+  if (r.returns.empty()) throw std::invalid_argument("evaluation: no rollout to score");
   double sum = 0, sq = 0, ps = 0;
   int pn = 0;
   for (double v : r.returns) sum += v;
@@ -67,8 +70,23 @@ EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const 
   for (double v : r.pearson)
     if (std::isfinite(v)) ps += v, ++pn;
   r.mean_pearson = pn ? ps / pn : std::numeric_limits<double>::quiet_NaN();
+  return r;
+}
+
+EvalResult evaluate(RolloutProvider& provider, const Task& task, const RewardEnsemble* ensemble, const EvalSettings& s,
+                    uint64_t seed, const RewardEnsemble* scored) {
+  if (!task.has_true_reward())
+    throw std::invalid_argument("evaluation: task '" + task.spec().name + "' has no ground-truth reward");
+  const auto t0 = std::chrono::steady_clock::now();
+  EvalResult r = score_evaluation(provider.plan(evaluation_requests(ensemble, s, seed)), ensemble ? ensemble : scored, s);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed,
+                    const RewardEnsemble* scored) {
+  LocalRolloutProvider local(planner);
+  return evaluate(local, planner.task(), ensemble, s, seed, scored);
 }
 
 }  // namespace hsbc

@@ -168,7 +168,7 @@ Trajectory MppiPlanner::run(const RolloutRequest& req, mjData* env) {
       std::rotate(nominal.begin(), nominal.begin() + nu, nominal.end());
       std::fill(nominal.end() - nu, nominal.end(), 0.0);
     }
-    if (req.progress && !req.progress(done)) break;
+    if (req.progress && !req.progress(done, *env)) break;
   }
   if (done < T) {
     traj.features.conservativeResize(d, done);

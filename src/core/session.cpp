@@ -63,6 +63,7 @@ void SessionConfig::validate() const {
   if (threads < 1) bad("threads", "must be >= 1");
   if (buffer_size < 1) bad("buffer_size", "must be >= 1");
   if (max_rollouts_per_round < 2) bad("max_rollouts_per_round", "must be >= 2");
+  if (parallel_rollouts < 1) bad("parallel_rollouts", "must be >= 1");
   if (eval_every < 0) bad("eval_every", "must be >= 0");
   if (buffer_resample < 0) bad("buffer_resample", "must be >= 0");
   if (eval_rollouts < 1) bad("eval_rollouts", "must be >= 1");
@@ -83,6 +84,7 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   if (!task_->has_true_reward()) bad("task.true_reward", "a synthetic-teacher session needs a ground-truth reward");
   pool_ = std::make_shared<ThreadPool>(cfg_.threads);
   planner_ = std::make_unique<MppiPlanner>(task_, pool_);
+  provider_ = std::make_shared<LocalRolloutProvider>(*planner_);
   if (cfg_.method == "hsbc") {
     HsbcSettings h = cfg_.hsbc;
     h.members = cfg_.members, h.gamma = cfg_.gamma, h.beta = cfg_.task.beta;
@@ -109,6 +111,11 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
                    "first_true_mean,second_true_mean\n"
                 << std::flush;
   }
+}
+
+void Session::set_rollout_provider(std::shared_ptr<RolloutProvider> provider) {
+  if (in_round_) throw std::logic_error("set_rollout_provider: a round is open");
+  provider_ = provider ? std::move(provider) : std::make_shared<LocalRolloutProvider>(*planner_);
 }
 
 void Session::make_output_dir(const std::string& path) { make_dirs(path); }
@@ -150,34 +157,45 @@ void Session::begin_round() {
   const auto t_roll = Clock::now();
   double t_query = 0;
   while (static_cast<int>(candidates.size()) < N && rec.rollouts < cfg_.max_rollouts_per_round) {
-    RolloutRequest req;
-    req.mode = rec.random_policy ? PolicyMode::kRandom : PolicyMode::kMppi;
-    req.ensemble = &learner_->ensemble();
-    req.mppi = ts.train_mppi;
-    req.length = ts.train_length;
-    req.seed = mix_seed(cfg_.seed, kRolloutStream, static_cast<uint64_t>(rollout_counter_));
-    req.exploration_noise = (!rec.random_policy && rollout_counter_ % 2 == 0) ? sigma_n : 0.0;
-    ++rollout_counter_;
-    ++rec.rollouts;
-    auto traj = std::make_shared<Trajectory>(planner_->rollout(req));
-    rec.dropped_samples += traj->dropped_samples;
-    if (traj->unstable || traj->length() < ts.segment_length) {
-      ++rec.unstable_rollouts;
-      continue;
+    const int wave = std::min(cfg_.parallel_rollouts, cfg_.max_rollouts_per_round - rec.rollouts);
+    std::vector<RolloutRequest> reqs;
+    for (int w = 0; w < wave; ++w) {
+      RolloutRequest req;
+      req.mode = rec.random_policy ? PolicyMode::kRandom : PolicyMode::kMppi;
+      req.ensemble = &learner_->ensemble();
+      req.mppi = ts.train_mppi;
+      req.length = ts.train_length;
+      req.seed = mix_seed(cfg_.seed, kRolloutStream, static_cast<uint64_t>(rollout_counter_));
+      req.exploration_noise = (!rec.random_policy && rollout_counter_ % 2 == 0) ? sigma_n : 0.0;
+      ++rollout_counter_;
+      reqs.push_back(req);
     }
-    const auto tq = Clock::now();
-    auto scored = qgen_->add_trajectory(traj, learner_->ensemble(), rng_);
-    if (cfg_.buffer_resample > 0 && static_cast<int>(candidates.size()) < N) {
-      auto extra = qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_);
-      for (auto& q : extra) scored.push_back(std::move(q));
+    rec.rollouts += wave;
+    std::vector<Trajectory> planned = provider_->plan(reqs);
+    if (planned.size() != reqs.size())
+      throw std::runtime_error("rollout provider returned " + std::to_string(planned.size()) + " trajectories for " +
+                               std::to_string(reqs.size()) + " requests");
+    for (auto& t : planned) {  // in request order, so the session does not depend on who planned what
+      auto traj = std::make_shared<Trajectory>(std::move(t));
+      rec.dropped_samples += traj->dropped_samples;
+      if (traj->unstable || traj->length() < ts.segment_length) {
+        ++rec.unstable_rollouts;
+        continue;
+      }
+      const auto tq = Clock::now();
+      auto scored = qgen_->add_trajectory(traj, learner_->ensemble(), rng_);
+      if (cfg_.buffer_resample > 0 && static_cast<int>(candidates.size()) < N) {
+        auto extra = qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_);
+        for (auto& q : extra) scored.push_back(std::move(q));
+      }
+      for (auto& q : scored) {
+        if (q.disagreement > ts.eta)
+          candidates.push_back(std::move(q));
+        else
+          others.push_back(std::move(q));
+      }
+      t_query += seconds_since(tq);
     }
-    for (auto& q : scored) {
-      if (q.disagreement > ts.eta)
-        candidates.push_back(std::move(q));
-      else
-        others.push_back(std::move(q));
-    }
-    t_query += seconds_since(tq);
   }
   rec.t_rollout = seconds_since(t_roll) - t_query;
   const auto tq = Clock::now();
@@ -352,13 +370,13 @@ EvalSettings Session::eval_settings() const {
 }
 
 EvalResult Session::evaluate_learned() {
-  last_eval_ = evaluate(*planner_, &learner_->ensemble(), eval_settings(), mix_seed(cfg_.seed, 0x4556));
+  last_eval_ = evaluate(*provider_, *task_, &learner_->ensemble(), eval_settings(), mix_seed(cfg_.seed, 0x4556));
   return last_eval_;
 }
 
 EvalResult Session::evaluate_oracle() {  // the same start states as evaluate_learned
   if (!have_oracle_) {
-    oracle_ = evaluate(*planner_, nullptr, eval_settings(), mix_seed(cfg_.seed, 0x4556));
+    oracle_ = evaluate(*provider_, *task_, nullptr, eval_settings(), mix_seed(cfg_.seed, 0x4556));
     have_oracle_ = true;
   }
   return oracle_;
@@ -377,12 +395,29 @@ SessionSummary Session::finish() {
   SessionSummary s;
   s.rounds = round_;
   s.labels = static_cast<int>(learner_->labels().size());
-  const EvalResult e = evaluate_learned();
+  if (cfg_.eval_oracle && !have_oracle_) {
+    // learned and oracle rollouts in one request, so that several planners share them
+    const EvalSettings es = eval_settings();
+    const uint64_t eseed = mix_seed(cfg_.seed, 0x4556);
+    std::vector<RolloutRequest> reqs = evaluation_requests(&learner_->ensemble(), es, eseed);
+    const std::vector<RolloutRequest> oracle_reqs = evaluation_requests(nullptr, es, eseed);
+    reqs.insert(reqs.end(), oracle_reqs.begin(), oracle_reqs.end());
+    std::vector<Trajectory> planned = provider_->plan(reqs);
+    if (planned.size() != reqs.size()) throw std::runtime_error("rollout provider returned too few evaluation rollouts");
+    const auto mid = planned.begin() + static_cast<std::ptrdiff_t>(es.rollouts);
+    last_eval_ = score_evaluation(std::vector<Trajectory>(planned.begin(), mid), &learner_->ensemble(), es);
+    oracle_ = score_evaluation(std::vector<Trajectory>(mid, planned.end()), nullptr, es);
+    last_eval_.seconds = oracle_.seconds = seconds_since(t0);
+    have_oracle_ = true;
+  } else {
+    evaluate_learned();
+  }
+  const EvalResult& e = last_eval_;
   s.learned_return = e.mean_return;
   s.learned_std = e.std_return;
   s.pearson = e.mean_pearson;
   if (cfg_.eval_oracle) {
-    const EvalResult o = evaluate_oracle();
+    const EvalResult& o = oracle_;
     s.oracle_return = o.mean_return;
     s.fraction_of_oracle = o.mean_return != 0 ? e.mean_return / o.mean_return : std::numeric_limits<double>::quiet_NaN();
   }

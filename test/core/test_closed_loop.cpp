@@ -156,6 +156,71 @@ TEST(ClosedLoop, ReplayingTheRecordedLabelsRebuildsTheEnsemble) {
   EXPECT_THROW(replay.replay_round(batches[0]), std::logic_error) << "every round is done";
 }
 
+namespace {
+// Plans on its own planner (another Task object, one thread), the requests of a call in reverse order, and counts
+// what it was asked: a stand-in for planner nodes elsewhere.
+class ElsewhereProvider : public RolloutProvider {
+ public:
+  explicit ElsewhereProvider(const TaskSpec& spec) : planner_(std::make_shared<Task>(spec), 1) {}
+  std::vector<Trajectory> plan(const std::vector<RolloutRequest>& reqs) override {
+    calls.push_back(static_cast<int>(reqs.size()));
+    std::vector<Trajectory> out(reqs.size());
+    for (size_t i = reqs.size(); i-- > 0;) out[i] = planner_.rollout(reqs[i]);
+    return out;
+  }
+  std::vector<int> calls;
+
+ private:
+  MppiPlanner planner_;
+};
+}  // namespace
+
+// Rollouts planned elsewhere (as by planner nodes) give the same session as the session's own planner; a wave of
+// parallel_rollouts requests is sent at once and all of it is used.
+TEST(ClosedLoop, RolloutsPlannedElsewhereGiveTheSameSession) {
+  SessionConfig c = small(2, "flips:2", 0.2);
+  c.rounds = 4;
+  c.task.random_rounds = 2;
+  c.task.eval_length = 20;
+  c.task.train_length = 60;
+  c.max_rollouts_per_round = 3;
+  for (int wave : {1, 2}) {
+    c.parallel_rollouts = wave;
+    Session own(c), other(c);
+    auto provider = std::make_shared<ElsewhereProvider>(c.task);
+    other.set_rollout_provider(provider);
+    const SessionSummary so = own.run(), se = other.run();
+    ASSERT_EQ(own.learner().labels().size(), other.learner().labels().size()) << wave;
+    for (size_t i = 0; i < own.learner().labels().size(); ++i) {
+      EXPECT_EQ(own.learner().labels()[i].query.first.traj_seed, other.learner().labels()[i].query.first.traj_seed);
+      EXPECT_EQ(own.learner().labels()[i].answer, other.learner().labels()[i].answer);
+    }
+    EXPECT_EQ(own.learner().ensemble().all_params(), other.learner().ensemble().all_params()) << wave;
+    EXPECT_EQ(so.learned_return, se.learned_return) << wave;
+    EXPECT_EQ(so.oracle_return, se.oracle_return) << wave;
+    // training waves, then one evaluation request with the learned and the oracle rollouts together
+    ASSERT_GE(provider->calls.size(), 5u);
+    EXPECT_EQ(provider->calls.back(), 2 * c.eval_rollouts);
+    EXPECT_EQ(provider->calls.front(), wave);
+    for (size_t i = 0; i + 1 < provider->calls.size(); ++i) EXPECT_LE(provider->calls[i], wave) << wave;
+  }
+}
+
+TEST(ClosedLoop, AProviderThatLosesARolloutIsAnError) {
+  struct Short : RolloutProvider {
+    std::vector<Trajectory> plan(const std::vector<RolloutRequest>&) override { return {}; }
+  };
+  SessionConfig c = small(1, "flips:2", 0.2);
+  Session s(c);
+  s.set_rollout_provider(std::make_shared<Short>());
+  try {
+    s.run_round();
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("0 trajectories for 1 requests"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ClosedLoop, WalkerAndHumanoidSessionsRunEndToEnd) {
   const std::string dir = HSBC_TEST_CONFIG_DIR;
   for (const std::string task : {"walker", "humanoid"}) {

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/rollout_provider.hpp"
 #include "hsbc_alignment/core/task.hpp"
 
 using namespace hsbc;
@@ -79,6 +80,31 @@ TEST(Task, CartpoleSettingsAndStartState) {
     EXPECT_NEAR(d->qpos[0], 0.0, 0.06);
   }
   EXPECT_NEAR(mean_th, M_PI, 0.005);
+}
+
+// A planner node checks the learner's task by its fingerprint: equal for the same task loaded twice, different for
+// any change a trajectory depends on.
+TEST(Task, FingerprintTellsTasksApart) {
+  const TaskSpec base = spec("cartpole");
+  const std::string f = task_fingerprint(Task(base));
+  EXPECT_EQ(f.size(), 16u);
+  EXPECT_EQ(f, task_fingerprint(Task(base)));
+  TaskSpec s = base;
+  s.frame_skip = 4;
+  EXPECT_NE(task_fingerprint(Task(s)), f) << "frame skip";
+  s = base;
+  s.timestep = 0.005;
+  EXPECT_NE(task_fingerprint(Task(s)), f) << "timestep";
+  s = base;
+  s.start_qpos_noise = 0.02;
+  EXPECT_NE(task_fingerprint(Task(s)), f) << "start state";
+  s = base;
+  s.features.pop_back();
+  EXPECT_NE(task_fingerprint(Task(s)), f) << "features";
+  s = base;
+  s.train_length = 77;  // a session setting, sent with each request: not part of the task's identity
+  EXPECT_EQ(task_fingerprint(Task(s)), f);
+  EXPECT_NE(task_fingerprint(Task(spec("walker"))), f);
 }
 
 TEST(Task, StepMapsActionsToControlRangeAndAdvancesFrameSkip) {

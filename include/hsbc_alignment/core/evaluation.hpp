@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "hsbc_alignment/core/mppi.hpp"
+#include "hsbc_alignment/core/rollout_provider.hpp"
 
 namespace hsbc {
 
@@ -28,5 +29,13 @@ double pearson(const std::vector<double>& a, const std::vector<double>& b);
 /// ensemble == nullptr plans on the true reward (the oracle); Pearson is then against the ensemble `scored` if set.
 EvalResult evaluate(MppiPlanner& planner, const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed,
                     const RewardEnsemble* scored = nullptr);
+/// The same on any rollout provider (e.g. planner nodes): all evaluation rollouts are requested at once.
+EvalResult evaluate(RolloutProvider& provider, const Task& task, const RewardEnsemble* ensemble, const EvalSettings& s,
+                    uint64_t seed, const RewardEnsemble* scored = nullptr);
+
+/// The pieces of evaluate(), for planning several evaluations in one request (learned and oracle together):
+/// the rollouts to plan, then the result from the planned trajectories (seconds is left to the caller).
+std::vector<RolloutRequest> evaluation_requests(const RewardEnsemble* ensemble, const EvalSettings& s, uint64_t seed);
+EvalResult score_evaluation(const std::vector<Trajectory>& rollouts, const RewardEnsemble* correlated, const EvalSettings& s);
 
 }  // namespace hsbc

@@ -26,9 +26,9 @@ struct RolloutRequest {
   uint64_t seed = 0;                // start state, sampling noise and exploration noise
   double exploration_noise = 0.0;   // std of Gaussian noise added to each executed action (then clipped)
   int random_hold = 10;             // random policy: each uniform action is held this many steps
-  /// Called after each executed step with the number of steps done; return false to cancel (the trajectory
-  /// then holds the steps done so far).
-  std::function<bool(int)> progress;
+  /// Called after each executed step with the number of steps done and the state reached (for feedback and
+  /// visualisation); return false to cancel (the trajectory then holds the steps done so far).
+  std::function<bool(int, const mjData&)> progress;
 };
 
 /// Counters accumulated over the planner's lifetime (for benchmarks and per-round statistics).

@@ -14,6 +14,7 @@
 #include "hsbc_alignment/core/learner.hpp"
 #include "hsbc_alignment/core/mppi.hpp"
 #include "hsbc_alignment/core/query.hpp"
+#include "hsbc_alignment/core/rollout_provider.hpp"
 #include "hsbc_alignment/core/task.hpp"
 #include "hsbc_alignment/core/teacher.hpp"
 
@@ -32,6 +33,9 @@ struct SessionConfig {
   int batch_size = 10;                // N
   int buffer_size = 20;
   int max_rollouts_per_round = 12;    // then the most-disagreed pairs fill the batch (counted as fallback)
+  int parallel_rollouts = 1;          // rollouts requested at once (a wave); every trajectory of a wave is used,
+                                      // and rollouts stop after the wave that brings N candidates. With P planners
+                                      // a wave of P plans in about the time of one rollout. 1: the reference.
   int buffer_resample = 40;           // extra pairs drawn among buffered trajectories after each rollout while
                                       // short of candidates (0: the reference's new-vs-buffer pairs only)
   int eval_every = 0;                 // evaluate every k rounds (0: only after the last round)
@@ -101,6 +105,9 @@ class Session {
   PreferenceLearner& learner() { return *learner_; }
   const Task& task() const { return *task_; }
   MppiPlanner& planner() { return *planner_; }
+  /// Where rollouts are planned (training and evaluation); nullptr: the session's own planner. The provider must
+  /// plan on this session's task (results are the same whichever provider plans, see rollout_provider.hpp).
+  void set_rollout_provider(std::shared_ptr<RolloutProvider> provider);
   const SessionConfig& config() const { return cfg_; }
   int rounds_done() const { return round_; }
   /// The seed of the session's own teacher: an outside teacher seeded so answers the same as run_round's.
@@ -118,6 +125,7 @@ class Session {
   std::shared_ptr<const Task> task_;
   std::shared_ptr<ThreadPool> pool_;
   std::unique_ptr<MppiPlanner> planner_;
+  std::shared_ptr<RolloutProvider> provider_;
   std::unique_ptr<PreferenceLearner> learner_;
   std::unique_ptr<QueryGenerator> qgen_;
   std::unique_ptr<Teacher> teacher_;

@@ -1,0 +1,60 @@
+#include "hsbc_alignment/core/rollout_provider.hpp"
+
+#include <cstdio>
+#include <cstring>
+#include <vector>
+
+namespace hsbc {
+
+std::vector<Trajectory> LocalRolloutProvider::plan(const std::vector<RolloutRequest>& requests) {
+  std::vector<Trajectory> out;
+  out.reserve(requests.size());
+  for (const auto& r : requests) out.push_back(planner_.rollout(r));
+  return out;
+}
+
+namespace {
+struct Fnv {
+  uint64_t h = 1469598103934665603ull;
+  void bytes(const void* p, size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
+  }
+  void str(const std::string& s) {
+    const uint64_t n = s.size();
+    bytes(&n, sizeof n);
+    bytes(s.data(), s.size());
+  }
+  template <class T>
+  void pod(const T& v) {
+    bytes(&v, sizeof v);
+  }
+};
+}  // namespace
+
+std::string task_fingerprint(const Task& task) {
+  Fnv f;
+  const TaskSpec& s = task.spec();
+  f.str(s.name);
+  // the compiled model, timestep / integrator / contact overrides included
+  const int size = mj_sizeModel(task.model());
+  std::vector<unsigned char> buf(static_cast<size_t>(size));
+  mj_saveModel(task.model(), nullptr, buf.data(), size);
+  f.bytes(buf.data(), buf.size());
+  f.pod(s.frame_skip);
+  for (const auto& j : s.start_qpos) {
+    f.str(j.joint);
+    for (double v : j.values) f.pod(v);
+  }
+  f.pod(s.start_qpos_noise);
+  f.pod(s.start_qvel_noise);
+  f.pod(s.settle_steps);
+  for (const auto& n : task.feature_names()) f.str(n);
+  for (const auto& fs : s.features) f.pod(fs.clip);
+  f.str(s.true_reward);
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(f.h));
+  return hex;
+}
+
+}  // namespace hsbc
