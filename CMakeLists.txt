@@ -12,20 +12,22 @@ if(HSBC_NATIVE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
-find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs message_generation)
+find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib
+  tf2_ros message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
 
-add_message_files(FILES Segment.msg Query.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
+add_message_files(FILES Trajectory.msg Segment.msg Query.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
 add_service_files(FILES SubmitQueries.srv ListPending.srv AnswerQuery.srv GetStatus.srv)
-generate_messages(DEPENDENCIES std_msgs)
+add_action_files(FILES PlanTrajectory.action)
+generate_messages(DEPENDENCIES std_msgs actionlib_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES hsbc_core hsbc_config hsbc_ros
-  CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs
+  CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib tf2_ros
 )
 
 # ---- ROS-free core: Eigen, MuJoCo and the standard library only (checked by scripts/check_core_deps.sh)
@@ -62,11 +64,13 @@ add_library(hsbc_ros
   src/ros/preference_server.cpp
   src/ros/synthetic_teacher.cpp
   src/ros/learner_node.cpp
+  src/ros/planner_node.cpp
+  src/ros/action_rollout_provider.cpp
 )
 target_include_directories(hsbc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(hsbc_ros PUBLIC hsbc_config ${catkin_LIBRARIES})
 add_dependencies(hsbc_ros ${PROJECT_NAME}_generate_messages_cpp)
-foreach(node preference_server synthetic_teacher learner)
+foreach(node preference_server synthetic_teacher learner planner)
   add_executable(${node} src/nodes/${node}_node.cpp)
   target_link_libraries(${node} hsbc_ros)
 endforeach()
@@ -81,7 +85,7 @@ target_link_libraries(hsbc_bench_train hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session preference_server synthetic_teacher learner
+install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session preference_server synthetic_teacher learner planner
   hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -126,6 +130,10 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_ros_resume hsbc_ros)
   target_compile_definitions(test_ros_resume PRIVATE HSBC_LEARNER_EXE="$<TARGET_FILE:learner>")
   add_dependencies(test_ros_resume learner preference_server synthetic_teacher)
+  add_rostest_gtest(test_ros_planner test/ros/planner.test test/ros/test_planner.cpp)
+  target_link_libraries(test_ros_planner hsbc_ros)
+  add_rostest(test/ros/two_planners.test DEPENDENCIES test_ros_session)
   roslaunch_add_file_check(launch/learn.launch)
+  roslaunch_add_file_check(launch/planners.launch)
   roslaunch_add_file_check(launch/replay.launch dataset:=/tmp/preferences.log)
 endif()

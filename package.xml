@@ -17,6 +17,11 @@
   <depend>roscpp</depend>
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
+  <depend>sensor_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>actionlib_msgs</depend>
+  <depend>actionlib</depend>
+  <depend>tf2_ros</depend>
   <exec_depend>message_runtime</exec_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>

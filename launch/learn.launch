@@ -1,6 +1,7 @@
 <?xml version="1.0"?>
-<!-- A learning session: the learner (HSBC or the BT baseline, with its own MuJoCo simulator and MPPI planner),
-     the preference server (the session's preference dataset) and, unless teacher is "none", the synthetic teacher.
+<!-- A learning session: the learner (HSBC or the BT baseline), `planners` planner nodes (MuJoCo + MPPI; 0: the
+     learner plans in its own process), the preference server (the session's preference dataset) and, unless teacher
+     is "none", the synthetic teacher.
      Defaults: cartpole, HSBC with gamma 0.2, a teacher flipping exactly 2 of every 10 labels (20 % false), headless.
      With teacher:=none the queries wait for a person: see scripts/ and `rosservice call /preference_server/answer`.
      The launch ends when the learner ends (required). -->
@@ -13,6 +14,12 @@
   <arg name="seed" default="1"/>
   <arg name="rounds" default="51"/>
   <arg name="threads" default="2"/>
+  <arg name="planners" default="1"/>  <!-- planner nodes; 0: plan inside the learner -->
+  <arg name="planner_threads" default="$(arg threads)"/>  <!-- MPPI threads of each planner node -->
+  <!-- rollouts requested at once; each planner gets one. The session depends on it (not on the planner count):
+       set it explicitly to compare sessions run with different numbers of planners -->
+  <arg name="parallel_rollouts" default="$(eval max(1, int(planners)))"/>
+  <arg name="planner_rate" default="30"/>  <!-- Hz of the planners' JointState / tf while they execute; 0: off -->
   <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_session)"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
   <arg name="args" default=""/>  <!-- more session overrides, "key=value key=value" (hsbc_session's syntax) -->
@@ -21,6 +28,7 @@
   <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
   <!-- the session's own teacher spec only labels its CSV columns; with a person answering it is unused -->
   <arg name="session_teacher" value="$(eval 'oracle' if teacher == 'none' else teacher)"/>
+  <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>
 
   <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen" required="true">
     <param name="dataset" value="$(arg session_dir)/preferences.log"/>
@@ -33,11 +41,20 @@
     <param name="delay" value="$(arg teacher_delay)"/>
   </node>
 
+  <include if="$(eval int(planners) > 0)" file="$(find hsbc_alignment)/launch/planners.launch">
+    <arg name="count" value="$(arg planners)"/>
+    <arg name="config" value="$(arg config)"/>
+    <arg name="args" value="$(arg session_args)"/>
+    <arg name="threads" value="$(arg planner_threads)"/>
+    <arg name="publish_rate" value="$(arg planner_rate)"/>
+  </include>
+
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" required="true">
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
     <param name="ttl" value="$(arg ttl)"/>
     <param name="resume" value="$(arg resume)"/>
-    <param name="args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) $(arg args)"/>
+    <param name="planners" value="$(arg planners)"/>
+    <param name="args" value="$(arg session_args)"/>
   </node>
 </launch>

@@ -22,3 +22,5 @@ float64 t_query
 float64 t_train
 float64 t_eval
 float64 t_round
+string[] planners         # planner nodes serving the session's rollouts (empty: planned in the learner)
+int32[] planner_rollouts  # rollouts each has returned so far

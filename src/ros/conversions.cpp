@@ -112,4 +112,110 @@ hsbc::RewardEnsemble from_msg(const hsbc_alignment::RewardEnsemble& m) {
   return e;
 }
 
+hsbc_alignment::Trajectory to_msg(const hsbc::Trajectory& t, const std::string& fingerprint) {
+  hsbc_alignment::Trajectory m;
+  const int T = t.length();
+  m.task = t.task;
+  m.task_fingerprint = fingerprint;
+  m.seed = t.seed;
+  m.dt = t.dt;
+  m.length = T;
+  m.feature_dim = static_cast<int>(t.features.rows());
+  m.features.assign(t.features.data(), t.features.data() + t.features.size());
+  m.true_reward = t.true_reward;
+  m.nq = static_cast<int>(t.qpos.rows());
+  m.nv = static_cast<int>(t.qvel.rows());
+  m.nu = static_cast<int>(t.actions.rows());
+  m.qpos.assign(t.qpos.data(), t.qpos.data() + t.qpos.size());
+  m.qvel.assign(t.qvel.data(), t.qvel.data() + t.qvel.size());
+  m.actions.assign(t.actions.data(), t.actions.data() + t.actions.size());
+  m.dropped_samples = t.dropped_samples;
+  m.unstable = t.unstable;
+  return m;
+}
+
+hsbc::Trajectory from_msg(const hsbc_alignment::Trajectory& m) {
+  if (m.length < 0) bad("trajectory.length", "must be >= 0");
+  if (m.feature_dim < 1) bad("trajectory.feature_dim", "must be >= 1");
+  if (m.nq < 0 || m.nv < 0 || m.nu < 0) bad("trajectory.nq/nv/nu", "must be >= 0");
+  const size_t T = static_cast<size_t>(m.length);
+  auto check = [&](const char* field, size_t have, size_t per) {
+    if (have != per * T)
+      bad(std::string("trajectory.") + field, "has " + std::to_string(have) + " values, " + std::to_string(per) +
+                                                   " per step x " + std::to_string(T) + " steps expected");
+  };
+  check("features", m.features.size(), static_cast<size_t>(m.feature_dim));
+  check("true_reward", m.true_reward.size(), 1);
+  check("qpos", m.qpos.size(), static_cast<size_t>(m.nq));
+  check("qvel", m.qvel.size(), static_cast<size_t>(m.nv));
+  check("actions", m.actions.size(), static_cast<size_t>(m.nu));
+  hsbc::Trajectory t;
+  t.task = m.task;
+  t.seed = m.seed;
+  t.dt = m.dt;
+  t.features = Eigen::Map<const hsbc::MatrixXf>(m.features.data(), m.feature_dim, m.length);
+  t.true_reward = m.true_reward;
+  t.qpos = Eigen::Map<const Eigen::MatrixXd>(m.qpos.data(), m.nq, m.length);
+  t.qvel = Eigen::Map<const Eigen::MatrixXd>(m.qvel.data(), m.nv, m.length);
+  t.actions = Eigen::Map<const Eigen::MatrixXd>(m.actions.data(), m.nu, m.length);
+  t.dropped_samples = m.dropped_samples;
+  t.unstable = m.unstable;
+  return t;
+}
+
+hsbc_alignment::PlanTrajectoryGoal to_goal(const hsbc::RolloutRequest& r, const std::string& fingerprint) {
+  using G = hsbc_alignment::PlanTrajectoryGoal;
+  G g;
+  if (r.mode == hsbc::PolicyMode::kRandom) {
+    g.reward = G::RANDOM;
+  } else if (r.ensemble) {
+    g.reward = G::ENSEMBLE;
+    g.ensemble = to_msg(*r.ensemble);
+  } else {
+    g.reward = G::GROUND_TRUTH;
+  }
+  g.task_fingerprint = fingerprint;
+  g.seed = r.seed;
+  g.length = r.length;
+  g.exploration_noise = r.exploration_noise;
+  g.samples = r.mppi.samples;
+  g.horizon = r.mppi.horizon;
+  g.sigma = r.mppi.sigma;
+  g.temperature = r.mppi.lambda;
+  g.samples_per_chunk = r.mppi.samples_per_chunk;
+  g.random_hold = r.random_hold;
+  return g;
+}
+
+hsbc::RolloutRequest from_goal(const hsbc_alignment::PlanTrajectoryGoal& g, std::unique_ptr<hsbc::RewardEnsemble>& ensemble) {
+  using G = hsbc_alignment::PlanTrajectoryGoal;
+  hsbc::RolloutRequest r;
+  ensemble.reset();
+  switch (g.reward) {
+    case G::ENSEMBLE:
+      r.mode = hsbc::PolicyMode::kMppi;
+      ensemble = std::make_unique<hsbc::RewardEnsemble>(from_msg(g.ensemble));
+      r.ensemble = ensemble.get();
+      break;
+    case G::GROUND_TRUTH: r.mode = hsbc::PolicyMode::kMppi; break;
+    case G::RANDOM: r.mode = hsbc::PolicyMode::kRandom; break;
+    default: bad("goal.reward", "unknown value " + std::to_string(g.reward) + " (ENSEMBLE 0, GROUND_TRUTH 1, RANDOM 2)");
+  }
+  if (g.length < 1) bad("goal.length", "must be >= 1");
+  if (!(g.exploration_noise >= 0)) bad("goal.exploration_noise", "must be >= 0");
+  if (g.start_qpos.empty() != g.start_qvel.empty()) bad("goal.start_qpos/start_qvel", "give both or neither");
+  r.seed = g.seed;
+  r.length = g.length;
+  r.exploration_noise = g.exploration_noise;
+  r.mppi.samples = g.samples;
+  r.mppi.horizon = g.horizon;
+  r.mppi.sigma = g.sigma;
+  r.mppi.lambda = g.temperature;
+  if (r.mode == hsbc::PolicyMode::kMppi && !(g.temperature > 0)) bad("goal.temperature", "must be > 0");
+  r.mppi.samples_per_chunk = g.samples_per_chunk > 0 ? g.samples_per_chunk : 16;
+  r.random_hold = g.random_hold > 0 ? g.random_hold : 10;
+  if (r.mode == hsbc::PolicyMode::kMppi) r.mppi.validate("goal");
+  return r;
+}
+
 }  // namespace hsbc_ros

@@ -15,23 +15,13 @@
 namespace hsbc_ros {
 
 namespace {
-std::vector<std::string> split_args(const std::string& s) {
-  std::vector<std::string> out;
-  std::istringstream is(s);
-  std::string tok;
-  while (is >> tok) {
-    if (tok.find('=') == std::string::npos) throw std::invalid_argument("parameter ~args: '" + tok + "' is not key=value");
-    out.push_back(tok);
-  }
-  return out;
-}
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 }  // namespace
 
 LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   const std::string config_dir = hsbc::default_config_dir();
   const std::string config = param_or<std::string>(pnh, "config", config_dir + "/session.yaml");
-  std::vector<std::string> overrides = split_args(param_or<std::string>(pnh, "args", ""));
+  std::vector<std::string> overrides = split_overrides(param_or<std::string>(pnh, "args", ""), pnh.resolveName("args"));
   const std::string dir = param_or<std::string>(pnh, "session_dir", "");
   if (!dir.empty()) overrides.push_back("output_dir=" + dir);
   server_ = param_or<std::string>(pnh, "server", "preference_server");
@@ -77,6 +67,24 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     std::ofstream(settings_path) << settings.str();
   }
   session_ = std::make_unique<hsbc::Session>(cfg_);
+  std::vector<std::string> planner_actions;
+  const int n_planners = param_or<int>(pnh, "planners", 0);
+  if (n_planners < 0) throw std::invalid_argument("parameter " + pnh.resolveName("planners") + " must be >= 0");
+  for (int i = 1; i <= n_planners; ++i) planner_actions.push_back("planner_" + std::to_string(i) + "/plan");
+  {
+    std::istringstream names(param_or<std::string>(pnh, "planner_names", ""));
+    std::vector<std::string> given;
+    for (std::string n; names >> n;) given.push_back(n);
+    if (!given.empty()) planner_actions = given;
+  }
+  const double planner_wait = param_or<double>(pnh, "planner_wait", 60.0);
+  if (!(planner_wait > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("planner_wait") + " must be > 0");
+  if (!planner_actions.empty()) {
+    planners_ = std::make_shared<ActionRolloutProvider>(planner_actions, hsbc::task_fingerprint(session_->task()), planner_wait);
+    session_->set_rollout_provider(planners_);
+    for (const auto& a : planner_actions) status_.planners.push_back(nh.resolveName(a));
+    status_.planner_rollouts.assign(planner_actions.size(), 0);
+  }
 
   status_.task = cfg_.task.name;
   status_.method = cfg_.method;
@@ -283,6 +291,7 @@ void LearnerNode::publish_round(const hsbc::RoundRecord& r) {
     status_.t_train = r.t_train;
     status_.t_eval = r.t_eval;
     status_.t_round = r.t_round;
+    if (planners_) status_.planner_rollouts = planners_->served();
   }
   ensemble_pub_.publish(em);
 }
@@ -314,6 +323,7 @@ int LearnerNode::run() {
     ROS_INFO_THROTTLE(10, "learner: waiting for %s", server_.c_str());
   while (ros::ok() && answers_sub_.getNumPublishers() == 0) ros::WallDuration(0.05).sleep();
   if (!ros::ok()) return 0;
+  if (planners_) ROS_INFO("learner: rollouts planned by %zu planner node(s), %d at a time", planners_->names().size(), cfg_.parallel_rollouts);
   ROS_INFO("learner: %s on %s, teacher answers from %s, %d rounds, session dir '%s'", cfg_.method.c_str(),
            cfg_.task.name.c_str(), server_.c_str(), cfg_.rounds, cfg_.output_dir.c_str());
   try {
@@ -365,6 +375,7 @@ int LearnerNode::run() {
     if (!ros::ok()) return 0;
     return finish();
   } catch (const std::exception& e) {
+    if (!ros::ok()) return 0;  // interrupted (planning stops with an exception when ROS shuts down)
     set_state("failed", e.what());
     ROS_ERROR("learner: %s", e.what());
     return 1;
@@ -378,6 +389,7 @@ int LearnerNode::finish() {
     std::lock_guard<std::mutex> lk(snap_mu_);
     status_.last_eval_return = s.learned_return;
     status_.oracle_return = s.oracle_return;
+    if (planners_) status_.planner_rollouts = planners_->served();
   }
   char b[200];
   std::snprintf(b, sizeof b, "learned return %.2f, oracle %.2f, pearson %.3f, wall %.1fs", s.learned_return,

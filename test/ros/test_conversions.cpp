@@ -99,3 +99,79 @@ int main(int argc, char** argv) {
   testing::InitGoogleTest(&argc, argv);
   return RUN_ALL_TESTS();
 }
+
+TEST(Conversions, TrajectoriesRoundTripExactly) {
+  hsbc::Rng rng(6);
+  hsbc::Trajectory t;
+  t.task = "cartpole";
+  t.seed = rng();
+  t.dt = 0.05;
+  const int T = 7;
+  t.features = hsbc::MatrixXf::Random(6, T);
+  for (int i = 0; i < T; ++i) t.true_reward.push_back(rng.uniform());
+  t.qpos = Eigen::MatrixXd::Random(2, T);
+  t.qvel = Eigen::MatrixXd::Random(2, T);
+  t.actions = Eigen::MatrixXd::Random(1, T);
+  t.dropped_samples = 3;
+  t.unstable = true;
+  const hsbc_alignment::Trajectory m = to_msg(t, "abc");
+  EXPECT_EQ(m.task_fingerprint, "abc");
+  EXPECT_EQ(m.qpos[3 * 2 + 1], t.qpos(1, 3)) << "step-major";
+  const hsbc::Trajectory b = from_msg(m);
+  EXPECT_EQ(b.task, t.task);
+  EXPECT_EQ(b.seed, t.seed);
+  EXPECT_EQ(b.dt, t.dt);
+  EXPECT_TRUE(b.features == t.features);
+  EXPECT_TRUE(b.qpos == t.qpos);
+  EXPECT_TRUE(b.qvel == t.qvel);
+  EXPECT_TRUE(b.actions == t.actions);
+  EXPECT_EQ(b.true_reward, t.true_reward);
+  EXPECT_EQ(b.dropped_samples, 3);
+  EXPECT_TRUE(b.unstable);
+  hsbc_alignment::Trajectory bad = m;
+  bad.actions.pop_back();
+  try {
+    from_msg(bad);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("trajectory.actions"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Conversions, RolloutRequestsRoundTripThroughGoals) {
+  hsbc::RewardEnsemble ens(3, 5, 9);
+  hsbc::RolloutRequest r;
+  r.ensemble = &ens;
+  r.mppi = {100, 12, 0.9, 0.02, 8};
+  r.length = 33;
+  r.seed = 1234567890123ull;
+  r.exploration_noise = 0.15;
+  r.random_hold = 4;
+  auto g = to_goal(r, "fp");
+  EXPECT_EQ(g.reward, hsbc_alignment::PlanTrajectoryGoal::ENSEMBLE);
+  EXPECT_EQ(g.task_fingerprint, "fp");
+  std::unique_ptr<hsbc::RewardEnsemble> held;
+  const hsbc::RolloutRequest b = from_goal(g, held);
+  ASSERT_TRUE(held);
+  EXPECT_EQ(b.ensemble, held.get());
+  EXPECT_EQ(held->all_params(), ens.all_params());
+  EXPECT_EQ(b.mode, hsbc::PolicyMode::kMppi);
+  EXPECT_EQ(b.mppi.samples, 100);
+  EXPECT_EQ(b.mppi.horizon, 12);
+  EXPECT_EQ(b.mppi.sigma, 0.9);
+  EXPECT_EQ(b.mppi.lambda, 0.02);
+  EXPECT_EQ(b.mppi.samples_per_chunk, 8);
+  EXPECT_EQ(b.length, 33);
+  EXPECT_EQ(b.seed, r.seed);
+  EXPECT_EQ(b.exploration_noise, 0.15);
+  EXPECT_EQ(b.random_hold, 4);
+  r.ensemble = nullptr;
+  EXPECT_EQ(to_goal(r, "").reward, hsbc_alignment::PlanTrajectoryGoal::GROUND_TRUTH);
+  EXPECT_EQ(from_goal(to_goal(r, ""), held).ensemble, nullptr);
+  EXPECT_FALSE(held);
+  r.mode = hsbc::PolicyMode::kRandom;
+  EXPECT_EQ(from_goal(to_goal(r, ""), held).mode, hsbc::PolicyMode::kRandom);
+  g = to_goal(r, "");
+  g.start_qpos = {1.0};
+  EXPECT_THROW(from_goal(g, held), std::invalid_argument) << "a start qpos without qvel";
+}

@@ -1,6 +1,8 @@
-// rostest: a short session over the real nodes (learner, preference server, synthetic teacher). The status reaches
-// the last round, the dataset holds every answer exactly once, the published ensemble changes with the cuts, and the
-// session has the same labels and survivors as the ROS-free Session with the same seed and settings.
+// rostest: a short session over the real nodes (learner, planner nodes, preference server, synthetic teacher). The
+// status reaches the last round, the dataset holds every answer exactly once, the published ensemble changes with
+// the cuts, and the session has the same labels and survivors as the ROS-free Session with the same seed and
+// settings. With ~planners = N, every planner node serves rollouts (seen on its action's result topic) and the
+// learner's per-planner counts add up to every rollout of the session.
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 
@@ -9,6 +11,8 @@
 #include <sstream>
 
 #include <hsbc_alignment/LearningStatus.h>
+#include <hsbc_alignment/PlanTrajectoryActionResult.h>
+#include <sensor_msgs/JointState.h>
 #include <hsbc_alignment/RewardEnsemble.h>
 
 #include "hsbc_alignment/config/config_loader.hpp"
@@ -38,11 +42,25 @@ std::vector<std::vector<std::string>> read_csv(const std::string& path) {
 }
 }  // namespace
 
-TEST(RosSession, FiveRoundsOverTheRealNodesMatchTheRosFreeSession) {
+TEST(RosSession, ASessionOverTheRealNodesMatchesTheRosFreeSession) {
   ros::NodeHandle nh, pnh("~");
   std::string dir, args;
   ASSERT_TRUE(pnh.getParam("session_dir", dir));
   ASSERT_TRUE(pnh.getParam("args", args));
+  const int planners = pnh.param("planners", 0);
+  std::vector<int> results(planners, 0), joint_states(planners, 0);
+  std::vector<ros::Subscriber> planner_subs;
+  for (int i = 0; i < planners; ++i) {
+    const std::string ns = "/planner_" + std::to_string(i + 1);
+    planner_subs.push_back(nh.subscribe<hsbc_alignment::PlanTrajectoryActionResult>(
+        ns + "/plan/result", 100, [&results, i](const hsbc_alignment::PlanTrajectoryActionResult::ConstPtr& m) {
+          if (m->status.status == actionlib_msgs::GoalStatus::SUCCEEDED) ++results[i];
+        }));
+    planner_subs.push_back(nh.subscribe<sensor_msgs::JointState>(
+        ns + "/joint_states", 100, [&joint_states, i](const sensor_msgs::JointState::ConstPtr& m) {
+          if (m->name.size() == 2 && m->position.size() == 2) ++joint_states[i];
+        }));
+  }
 
   hsbc_alignment::LearningStatus last;
   bool have_status = false;
@@ -61,14 +79,13 @@ TEST(RosSession, FiveRoundsOverTheRealNodesMatchTheRosFreeSession) {
   }
   ASSERT_TRUE(have_status) << "no status from /learner/status";
   ASSERT_EQ(last.state, "done") << last.message;
-  EXPECT_EQ(last.round, 5);
-  EXPECT_EQ(last.rounds, 5);
+  EXPECT_EQ(last.round, last.rounds);
   EXPECT_TRUE(std::isfinite(last.last_eval_return));
 
   // the published ensemble changed with the cuts
   ASSERT_GE(ensembles.size(), 2u) << "expected the ensemble of several rounds";
   EXPECT_LT(ensembles.front().round, ensembles.back().round);
-  EXPECT_EQ(ensembles.back().round, 5);
+  EXPECT_EQ(ensembles.back().round, last.rounds);
   EXPECT_NE(ensembles.front().params, ensembles.back().params);
 
   // the dataset holds every answer exactly once, and every answered query was asked
@@ -103,6 +120,23 @@ TEST(RosSession, FiveRoundsOverTheRealNodesMatchTheRosFreeSession) {
     if (rows[0][i] == "survivors") col = static_cast<int>(i);
   ASSERT_GE(col, 0);
   for (size_t r = 0; r < survivors.size(); ++r) EXPECT_EQ(std::stoi(rows[r + 1][col]), survivors[r]) << "round " << r;
+  EXPECT_EQ(cfg.rounds, last.rounds);
+
+  // planner nodes: each served work, and the learner's counts cover every rollout of the session
+  ASSERT_EQ(static_cast<int>(last.planners.size()), planners);
+  ASSERT_EQ(static_cast<int>(last.planner_rollouts.size()), planners);
+  if (planners > 0) {
+    int rollouts = 0, served = 0;
+    for (size_t r = 1; r < rows.size(); ++r) rollouts += std::stoi(rows[r][2]);  // rounds.csv column "rollouts"
+    rollouts += cfg.eval_rollouts * (cfg.eval_oracle ? 2 : 1);                // the final evaluation
+    for (int i = 0; i < planners; ++i) {
+      EXPECT_GT(last.planner_rollouts[i], 0) << last.planners[i] << " served nothing";
+      EXPECT_GT(results[i], 0) << "no result on " << last.planners[i] << "/result";
+      EXPECT_GT(joint_states[i], 0) << "no joint_states from planner_" << i + 1;
+      served += last.planner_rollouts[i];
+    }
+    EXPECT_EQ(served, rollouts);
+  }
   EXPECT_EQ(ensembles.back().params.size(), static_cast<size_t>(cfg.members) * ref.learner().ensemble().num_params());
   std::vector<float> ref_params;
   for (int m = 0; m < cfg.members; ++m)

@@ -1,13 +1,18 @@
 #pragma once
+#include <memory>
+#include <string>
 // Converters between the core's types and the package's messages. Static functions, no node, no master: unit-tested
 // without roscore. Conversions from messages check shapes and throw std::invalid_argument naming the field.
 #include <hsbc_alignment/Answer.h>
 #include <hsbc_alignment/LearningStatus.h>
+#include <hsbc_alignment/PlanTrajectoryAction.h>
 #include <hsbc_alignment/Query.h>
 #include <hsbc_alignment/RewardEnsemble.h>
 #include <hsbc_alignment/Segment.h>
+#include <hsbc_alignment/Trajectory.h>
 
 #include "hsbc_alignment/core/preference_store.hpp"
+#include "hsbc_alignment/core/mppi.hpp"
 #include "hsbc_alignment/core/reward_ensemble.hpp"
 #include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/core/trajectory.hpp"
@@ -27,5 +32,14 @@ bool from_answer_code(uint8_t code, hsbc::Answer& out);
 
 hsbc_alignment::RewardEnsemble to_msg(const hsbc::RewardEnsemble& e);
 hsbc::RewardEnsemble from_msg(const hsbc_alignment::RewardEnsemble& m);
+
+hsbc_alignment::Trajectory to_msg(const hsbc::Trajectory& t, const std::string& fingerprint);
+hsbc::Trajectory from_msg(const hsbc_alignment::Trajectory& m);
+
+/// A rollout request as an action goal (the ensemble's weights travel with it; request.progress does not).
+hsbc_alignment::PlanTrajectoryGoal to_goal(const hsbc::RolloutRequest& r, const std::string& fingerprint);
+/// A goal as a request: `ensemble` receives the goal's ensemble and request.ensemble points to it. Start state:
+/// `start_qpos`/`start_qvel` get the goal's (both empty when none). Throws std::invalid_argument naming the field.
+hsbc::RolloutRequest from_goal(const hsbc_alignment::PlanTrajectoryGoal& g, std::unique_ptr<hsbc::RewardEnsemble>& ensemble);
 
 }  // namespace hsbc_ros

@@ -7,7 +7,13 @@
 //             (overrides output_dir), ~server (default "preference_server"), ~ttl (s a query stays asked; 0: never),
 //             ~resume (bool: continue the session in session_dir after a crash or a kill), ~dataset (the server's
 //             dataset; default <session_dir>/preferences.log), ~replay (a recorded preference dataset: learn
-//             from its answers, round by round as they were asked, instead of asking; no server needed)
+//             from its answers, round by round as they were asked, instead of asking; no server needed),
+//             ~planners (int, default 0: plan in this process; N: the planner nodes planner_1 .. planner_N, see
+//             planner_node.hpp), ~planner_names (space-separated action names, e.g. "robot1/planner/plan
+//             robot2/planner/plan": overrides ~planners), ~planner_wait (s without any planner before the session
+//             fails; default 60)
+// With planner nodes, each wave of parallel_rollouts rollouts (a session setting) is spread over them; the session
+// is the same whichever planner plans what, and the same as with in-process planning.
 // Resume re-runs the completed rounds with the recorded answers instead of asking (the session is deterministic
 // given its answers, so it reaches exactly the state it had), then goes on asking; a query asked but not yet
 // answered before the crash is waited for, not asked again. The session's settings are kept in
@@ -33,6 +39,7 @@
 #include <hsbc_alignment/RewardEnsemble.h>
 
 #include "hsbc_alignment/core/session.hpp"
+#include "hsbc_alignment/ros/action_rollout_provider.hpp"
 
 namespace hsbc_ros {
 
@@ -69,6 +76,7 @@ class LearnerNode {
   ros::NodeHandle nh_, pnh_;
   hsbc::SessionConfig cfg_;
   std::unique_ptr<hsbc::Session> session_;
+  std::shared_ptr<ActionRolloutProvider> planners_;  // null: in-process planning
   std::string server_;
   double ttl_ = 0;
   ros::Subscriber answers_sub_, pending_sub_;

@@ -3,8 +3,10 @@
 // naming it (the node logs it and exits non-zero).
 #include <ros/ros.h>
 
+#include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace hsbc_ros {
 
@@ -22,6 +24,19 @@ T param_or(const ros::NodeHandle& nh, const std::string& name, const T& def) {
   T v;
   if (!nh.getParam(name, v)) throw std::invalid_argument("parameter " + nh.resolveName(name) + " has the wrong type");
   return v;
+}
+
+/// Splits "key=value key=value" (the session executable's override syntax, e.g. the ~args parameter); a token
+/// without '=' throws std::invalid_argument naming the parameter.
+inline std::vector<std::string> split_overrides(const std::string& s, const std::string& param) {
+  std::vector<std::string> out;
+  std::istringstream is(s);
+  std::string tok;
+  while (is >> tok) {
+    if (tok.find('=') == std::string::npos) throw std::invalid_argument("parameter " + param + ": '" + tok + "' is not key=value");
+    out.push_back(tok);
+  }
+  return out;
 }
 
 }  // namespace hsbc_ros

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<!-- `count` planner nodes, planner_1 .. planner_<count> (this file includes itself once per node). Each owns the task
+     given by `config` and `args` (the learner's session settings) and serves ~plan (hsbc_alignment/PlanTrajectory).
+     On several machines: start planner nodes there under these names (or give the learner ~planner_names). -->
+<launch>
+  <arg name="count" default="1"/>
+  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
+  <arg name="args" default=""/>
+  <arg name="threads" default="2"/>
+  <arg name="publish_rate" default="30"/>
+  <node if="$(eval int(count) > 0)" pkg="hsbc_alignment" type="planner" name="planner_$(arg count)" output="screen" required="true">
+    <param name="config" value="$(arg config)"/>
+    <param name="args" value="$(arg args)"/>
+    <param name="threads" value="$(arg threads)"/>
+    <param name="publish_rate" value="$(arg publish_rate)"/>
+  </node>
+  <include if="$(eval int(count) > 1)" file="$(find hsbc_alignment)/launch/planners.launch">
+    <arg name="count" value="$(eval int(count) - 1)"/>
+    <arg name="config" value="$(arg config)"/>
+    <arg name="args" value="$(arg args)"/>
+    <arg name="threads" value="$(arg threads)"/>
+    <arg name="publish_rate" value="$(arg publish_rate)"/>
+  </include>
+</launch>
