@@ -13,7 +13,7 @@ endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib
-  tf2_ros message_generation)
+  tf2_ros rosbag_storage message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
@@ -28,6 +28,7 @@ catkin_package(
   INCLUDE_DIRS include
   LIBRARIES hsbc_core hsbc_config hsbc_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib tf2_ros
+    rosbag_storage
 )
 
 # ---- ROS-free core: Eigen, MuJoCo and the standard library only (checked by scripts/check_core_deps.sh)
@@ -66,6 +67,7 @@ add_library(hsbc_ros
   src/ros/learner_node.cpp
   src/ros/planner_node.cpp
   src/ros/action_rollout_provider.cpp
+  src/ros/dataset_bag.cpp
 )
 target_include_directories(hsbc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(hsbc_ros PUBLIC hsbc_config ${catkin_LIBRARIES})
@@ -74,6 +76,9 @@ foreach(node preference_server synthetic_teacher learner planner)
   add_executable(${node} src/nodes/${node}_node.cpp)
   target_link_libraries(${node} hsbc_ros)
 endforeach()
+
+add_executable(hsbc_dataset src/tools/hsbc_dataset.cpp)
+target_link_libraries(hsbc_dataset hsbc_ros)
 
 add_executable(hsbc_bench_prefs bench/bench_prefs.cpp)
 target_link_libraries(hsbc_bench_prefs hsbc_ros)
@@ -85,7 +90,7 @@ target_link_libraries(hsbc_bench_train hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session preference_server synthetic_teacher learner planner
+install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session hsbc_dataset preference_server synthetic_teacher learner planner
   hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -118,6 +123,8 @@ if(CATKIN_ENABLE_TESTING)
   # message converters, no master
   catkin_add_gtest(test_ros_conversions test/ros/test_conversions.cpp)
   target_link_libraries(test_ros_conversions hsbc_ros)
+  target_compile_definitions(test_ros_conversions PRIVATE HSBC_DATASET_EXE="$<TARGET_FILE:hsbc_dataset>")
+  add_dependencies(test_ros_conversions hsbc_dataset)
 
   # rostest tier: the real nodes, with their own master
   find_package(rostest REQUIRED)

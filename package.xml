@@ -22,6 +22,8 @@
   <depend>actionlib_msgs</depend>
   <depend>actionlib</depend>
   <depend>tf2_ros</depend>
+  <depend>rosbag_storage</depend>
+  <exec_depend>rosbag</exec_depend>
   <exec_depend>message_runtime</exec_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>

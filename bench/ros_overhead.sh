@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# ROS overhead: the same session (seed, settings) through the ROS nodes (roslaunch learn.launch: learner, preference
-# server, synthetic teacher) and through the ROS-free hsbc_session, one after the other; compares wall times and
+# ROS overhead: the same session (seed, settings) through the ROS nodes (roslaunch learn.launch: learner, planner node,
+# preference server, synthetic teacher) and through the ROS-free hsbc_session, one after the other; compares wall times and
 # checks that both asked and labelled the same queries. Writes bench/results/ros_overhead.md.
 #   bench/ros_overhead.sh [rounds] [seed]          (default: 51 rounds, seed 1: the README's main job)
 # Run it on an otherwise idle machine: both runs use 2 threads.

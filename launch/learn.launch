@@ -26,6 +26,7 @@
   <arg name="ttl" default="0"/>  <!-- seconds a query stays asked before it is asked again; 0: never -->
   <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
   <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
+  <arg name="bag" default=""/>  <!-- also record the preference dataset (queries and answers) to this bag file -->
   <!-- the session's own teacher spec only labels its CSV columns; with a person answering it is unused -->
   <arg name="session_teacher" value="$(eval 'oracle' if teacher == 'none' else teacher)"/>
   <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>
@@ -34,6 +35,9 @@
     <param name="dataset" value="$(arg session_dir)/preferences.log"/>
     <param name="sync" value="$(arg sync)"/>
   </node>
+
+  <node if="$(eval bag != '')" pkg="rosbag" type="record" name="dataset_recorder"
+        args="-O $(arg bag) /preference_server/queries /preference_server/answers"/>
 
   <node if="$(eval teacher != 'none')" pkg="hsbc_alignment" type="synthetic_teacher" name="synthetic_teacher" output="screen">
     <param name="teacher" value="$(arg teacher)"/>
@@ -55,6 +59,7 @@
     <param name="ttl" value="$(arg ttl)"/>
     <param name="resume" value="$(arg resume)"/>
     <param name="planners" value="$(arg planners)"/>
+    <param name="wait_for_recorder" value="$(eval bag != '')"/>
     <param name="args" value="$(arg session_args)"/>
   </node>
 </launch>

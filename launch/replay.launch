@@ -1,7 +1,9 @@
 <?xml version="1.0"?>
-<!-- Learns again from a recorded preference dataset (preferences.log of an earlier session, e.g. of human labels),
-     round by round as the queries were asked: no teacher, no preference server. Any method and gamma, e.g.
-       roslaunch hsbc_alignment replay.launch dataset:=sessions/X/preferences.log method:=bt session_dir:=/tmp/r -->
+<!-- Learns again from a recorded preference dataset (preferences.log of an earlier session, e.g. of human labels, or
+     a bag recorded with learn.launch bag:=FILE.bag / converted with hsbc_dataset to-bag), round by round as the
+     queries were asked: no teacher, no preference server. Any method and gamma, e.g.
+       roslaunch hsbc_alignment replay.launch dataset:=sessions/X/preferences.log method:=bt session_dir:=/tmp/r
+       roslaunch hsbc_alignment replay.launch dataset:=/tmp/labels.bag -->
 <launch>
   <arg name="dataset"/>
   <arg name="task" default="cartpole"/>

@@ -3,6 +3,8 @@
 # yaml-cpp, gtest), a catkin workspace in .catkin_ws/ (git-ignored) and a Release build with /usr/bin/python3.
 # Idempotent: a second run only rebuilds what changed.
 set -euo pipefail
+# ROS tools and CMake helpers (ament, via pluginlib) must find Debian's python3, not a pyenv shim
+export PATH="/usr/bin:$PATH"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 WS="$ROOT/.catkin_ws"
 
@@ -12,7 +14,7 @@ PACKAGES=(
   python3-roslaunch
   libactionlib-dev ros-actionlib-msgs libactionlib-msgs-dev python3-actionlib-msgs
   libtf2-ros-dev libsensor-msgs-dev ros-sensor-msgs python3-sensor-msgs libgeometry-msgs-dev ros-geometry-msgs
-  python3-geometry-msgs
+  python3-geometry-msgs librosbag-storage-dev python3-rosbag
   libmujoco-dev libqhull-dev libmujoco-samples
   libeigen3-dev libyaml-cpp-dev libgtest-dev googletest
 )
@@ -32,6 +34,6 @@ mkdir -p "$WS/src"
 [ -L "$WS/src/hsbc_alignment" ] || ln -sfn "$ROOT" "$WS/src/hsbc_alignment"
 cd "$WS"
 NATIVE="${HSBC_NATIVE:-ON}"
-catkin_make -DCMAKE_BUILD_TYPE=Release -DPYTHON_EXECUTABLE=/usr/bin/python3 -DHSBC_NATIVE="$NATIVE" -DCATKIN_ENABLE_TESTING=ON \
+catkin_make -DCMAKE_BUILD_TYPE=Release -DPYTHON_EXECUTABLE=/usr/bin/python3 -DPython3_EXECUTABLE=/usr/bin/python3 -DHSBC_NATIVE="$NATIVE" -DCATKIN_ENABLE_TESTING=ON \
   -j"$(nproc)" "$@" >"$WS/build.log" 2>&1 || { tail -60 "$WS/build.log"; echo "setup: build failed (full log: $WS/build.log)"; exit 1; }
 echo "setup: built in $WS (log: $WS/build.log)"

@@ -10,12 +10,31 @@
 
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
+#include "hsbc_alignment/ros/dataset_bag.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
 
 namespace hsbc_ros {
 
 namespace {
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Whether the master lists a subscriber, other than this node, on every topic.
+bool topics_subscribed(const std::vector<std::string>& topics) {
+  XmlRpc::XmlRpcValue args, result, payload;
+  args[0] = ros::this_node::getName();
+  if (!ros::master::execute("getSystemState", args, result, payload, false)) return false;
+  const XmlRpc::XmlRpcValue& subs = payload[1];
+  for (const auto& t : topics) {
+    bool found = false;
+    for (int i = 0; i < subs.size() && !found; ++i) {
+      if (static_cast<std::string>(subs[i][0]) != t) continue;
+      for (int j = 0; j < subs[i][1].size(); ++j)
+        if (static_cast<std::string>(subs[i][1][j]) != ros::this_node::getName()) found = true;
+    }
+    if (!found) return false;
+  }
+  return true;
+}
 }  // namespace
 
 LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
@@ -28,10 +47,11 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   ttl_ = param_or<double>(pnh, "ttl", 0.0);
   if (!(ttl_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("ttl") + " must be >= 0");
   const bool resume = param_or<bool>(pnh, "resume", false);
+  wait_for_recorder_ = param_or<bool>(pnh, "wait_for_recorder", false);
   replay_path_ = param_or<std::string>(pnh, "replay", "");
   if (!replay_path_.empty()) {
     if (resume) throw std::invalid_argument("parameters ~replay and ~resume exclude each other");
-    const hsbc::DatasetContents c = hsbc::read_dataset(replay_path_);
+    const hsbc::DatasetContents c = is_bag_path(replay_path_) ? read_dataset_bag(replay_path_) : hsbc::read_dataset(replay_path_);
     std::map<int64_t, int> round_of;
     for (const auto& q : c.queries) round_of[q.query.id] = q.query.round;
     for (const auto& a : c.answers) replay_[round_of[a.query.id]].push_back(a);
@@ -322,6 +342,14 @@ int LearnerNode::run() {
   while (ros::ok() && !ros::service::waitForService(server_ + "/submit", ros::Duration(1.0)))
     ROS_INFO_THROTTLE(10, "learner: waiting for %s", server_.c_str());
   while (ros::ok() && answers_sub_.getNumPublishers() == 0) ros::WallDuration(0.05).sleep();
+  if (wait_for_recorder_) {  // a rosbag recording the dataset must hear the first query
+    const std::vector<std::string> topics{nh_.resolveName(server_ + "/queries"), nh_.resolveName(server_ + "/answers")};
+    while (ros::ok() && !topics_subscribed(topics)) {
+      ROS_INFO_THROTTLE(5, "learner: waiting for a recorder on %s and %s", topics[0].c_str(), topics[1].c_str());
+      ros::WallDuration(0.1).sleep();
+    }
+    ros::WallDuration(0.5).sleep();  // the server connects to the new subscriber asynchronously
+  }
   if (!ros::ok()) return 0;
   if (planners_) ROS_INFO("learner: rollouts planned by %zu planner node(s), %d at a time", planners_->names().size(), cfg_.parallel_rollouts);
   ROS_INFO("learner: %s on %s, teacher answers from %s, %d rounds, session dir '%s'", cfg_.method.c_str(),

@@ -18,6 +18,7 @@ PreferenceServer::PreferenceServer(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
   store_ = std::make_unique<hsbc::PreferenceStore>(path, sync);
   pending_pub_ = pnh.advertise<hsbc_alignment::PendingQueries>("pending_queries", 1, /*latch=*/true);
   answers_pub_ = pnh.advertise<hsbc_alignment::Answer>("answers", 1000);
+  queries_pub_ = pnh.advertise<hsbc_alignment::Query>("queries", 1000);
   submit_srv_ = pnh.advertiseService("submit", &PreferenceServer::on_submit, this);
   pending_srv_ = pnh.advertiseService("pending", &PreferenceServer::on_pending, this);
   answer_srv_ = pnh.advertiseService("answer", &PreferenceServer::on_answer, this);
@@ -50,7 +51,11 @@ bool PreferenceServer::on_submit(hsbc_alignment::SubmitQueries::Request& req, hs
     res.message = e.what();
     ROS_ERROR("preference_server: %s", e.what());
   }
-  if (res.success) dirty_ = true;
+  if (res.success) {
+    dirty_ = true;
+    for (const auto& q : qs)  // for rosbag record; the dataset file has them already
+      if (const hsbc::PendingQuery* p = store_->find_pending(q.id)) queries_pub_.publish(to_msg(*p));
+  }
   return true;
 }
 

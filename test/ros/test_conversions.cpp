@@ -1,9 +1,15 @@
-// Message converters, without a master: core types survive a round trip through their messages exactly, and a
-// malformed message is refused naming the field.
+// Message converters and the dataset bag, without a master: core types survive a round trip through their messages
+// (and a dataset through a bag and back) exactly, and a malformed message is refused naming the field.
 #include <gtest/gtest.h>
 
 #include "hsbc_alignment/core/rng.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
+#include "hsbc_alignment/ros/dataset_bag.hpp"
+
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
 
 using namespace hsbc_ros;
 
@@ -174,4 +180,99 @@ TEST(Conversions, RolloutRequestsRoundTripThroughGoals) {
   g = to_goal(r, "");
   g.start_qpos = {1.0};
   EXPECT_THROW(from_goal(g, held), std::invalid_argument) << "a start qpos without qvel";
+}
+
+namespace {
+std::string temp_path(const std::string& name) {
+  char dir[] = "/tmp/hsbc_bag_XXXXXX";
+  const char* d = mkdtemp(dir);
+  return std::string(d ? d : "/tmp") + "/" + name;
+}
+void expect_same_dataset(const hsbc::DatasetContents& a, const hsbc::DatasetContents& b) {
+  ASSERT_EQ(a.queries.size(), b.queries.size());
+  for (size_t i = 0; i < a.queries.size(); ++i) {
+    EXPECT_EQ(a.queries[i].query.id, b.queries[i].query.id);
+    EXPECT_EQ(a.queries[i].query.round, b.queries[i].query.round);
+    EXPECT_EQ(a.queries[i].group, b.queries[i].group);
+    EXPECT_EQ(a.queries[i].query.disagreement, b.queries[i].query.disagreement);
+    EXPECT_TRUE(a.queries[i].query.first.features == b.queries[i].query.first.features);
+    EXPECT_TRUE(a.queries[i].query.second.qpos == b.queries[i].query.second.qpos);
+    EXPECT_EQ(a.queries[i].query.second.true_reward, b.queries[i].query.second.true_reward);
+  }
+  ASSERT_EQ(a.answers.size(), b.answers.size());
+  for (size_t i = 0; i < a.answers.size(); ++i) {
+    EXPECT_EQ(a.answers[i].query.id, b.answers[i].query.id);
+    EXPECT_EQ(a.answers[i].answer, b.answers[i].answer);
+    EXPECT_EQ(a.answers[i].answerer, b.answers[i].answerer);
+    EXPECT_TRUE(a.answers[i].query.first.features == b.answers[i].query.first.features);
+  }
+}
+}  // namespace
+
+// A dataset goes into a bag and back unchanged (expiry records aside), also through the hsbc_dataset tool; a query
+// asked again after it expired is read once; an answer without its query is skipped and counted.
+TEST(DatasetBag, ADatasetRoundTripsThroughABag) {
+  hsbc::Rng rng(8);
+  const std::string log = temp_path("preferences.log");
+  {
+    hsbc::PreferenceStore store(log);
+    std::vector<hsbc::Query> qs;
+    for (int i = 0; i < 4; ++i) {
+      hsbc::Query q;
+      q.id = i;
+      q.round = i / 2;
+      q.disagreement = rng.uniform();
+      q.first = segment(rng, 5, 3);
+      q.second = segment(rng, 5, 3);
+      qs.push_back(q);
+    }
+    ASSERT_TRUE(store.submit({qs[0], qs[1]}, 0, 100.0, 0.0).ok);
+    ASSERT_TRUE(store.submit({qs[2], qs[3]}, 2, 101.0, 5.0).ok);
+    ASSERT_TRUE(store.answer(0, hsbc::Answer::kFirst, "teacher:flips:2", 100.5).ok);
+    ASSERT_TRUE(store.answer(1, hsbc::Answer::kEqual, "alice", 100.6).ok);
+    ASSERT_TRUE(store.answer(2, hsbc::Answer::kSkip, "bob", 101.5).ok);
+    ASSERT_EQ(store.expire(200.0), std::vector<int64_t>{3});
+    ASSERT_TRUE(store.submit({qs[3]}, 3, 201.0, 0.0).ok);  // asked again
+    ASSERT_TRUE(store.answer(3, hsbc::Answer::kSecond, "alice", 202.0).ok);
+  }
+  const hsbc::DatasetContents d = hsbc::read_dataset(log);
+  ASSERT_EQ(d.queries.size(), 5u) << "the re-asked query is recorded twice in the log";
+  const std::string bag = temp_path("labels.bag");
+  write_dataset_bag(d, bag);
+  const hsbc::DatasetContents b = read_dataset_bag(bag);
+  EXPECT_EQ(b.dropped_lines, 0);
+  hsbc::DatasetContents once = d;  // what a bag keeps: each query once
+  once.queries.pop_back();
+  expect_same_dataset(once, b);
+
+  // and through the command-line tool, back to a log
+  const std::string log2 = temp_path("back.log");
+  const std::string cmd = std::string(HSBC_DATASET_EXE) + " to-log " + bag + " " + log2 + " >/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  expect_same_dataset(once, hsbc::read_dataset(log2));
+  EXPECT_NE(std::system(cmd.c_str()), 0) << "an existing output is not overwritten";
+
+  // an answer whose query the bag lacks is skipped, and counted
+  hsbc::DatasetContents partial = d;
+  partial.queries.erase(partial.queries.begin());
+  const std::string bag2 = temp_path("partial.bag");
+  write_dataset_bag(partial, bag2);
+  const hsbc::DatasetContents p = read_dataset_bag(bag2);
+  EXPECT_EQ(p.dropped_lines, 1);
+  EXPECT_EQ(p.answers.size(), d.answers.size() - 1);
+}
+
+TEST(DatasetBag, AFileThatIsNoBagIsAnErrorNamingIt) {
+  const std::string notbag = temp_path("not.bag");
+  std::ofstream(notbag) << "hsbc_preferences 1\n";
+  try {
+    read_dataset_bag(notbag);
+    FAIL() << "read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(notbag), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(read_dataset_bag("/nonexistent/x.bag"), std::runtime_error);
+  EXPECT_TRUE(is_bag_path("a/b.bag"));
+  EXPECT_FALSE(is_bag_path("a/preferences.log"));
+  EXPECT_FALSE(is_bag_path(".bag"));
 }

@@ -11,7 +11,8 @@
 //             ~planners (int, default 0: plan in this process; N: the planner nodes planner_1 .. planner_N, see
 //             planner_node.hpp), ~planner_names (space-separated action names, e.g. "robot1/planner/plan
 //             robot2/planner/plan": overrides ~planners), ~planner_wait (s without any planner before the session
-//             fails; default 60)
+//             fails; default 60), ~wait_for_recorder (bool: wait until something subscribes to the server's
+//             ~queries and ~answers, e.g. rosbag record, before asking; learn.launch sets it with bag:=)
 // With planner nodes, each wave of parallel_rollouts rollouts (a session setting) is spread over them; the session
 // is the same whichever planner plans what, and the same as with in-process planning.
 // Resume re-runs the completed rounds with the recorded answers instead of asking (the session is deterministic
@@ -79,6 +80,7 @@ class LearnerNode {
   std::shared_ptr<ActionRolloutProvider> planners_;  // null: in-process planning
   std::string server_;
   double ttl_ = 0;
+  bool wait_for_recorder_ = false;
   ros::Subscriber answers_sub_, pending_sub_;
   ros::Publisher status_pub_, ensemble_pub_;
   ros::ServiceServer status_srv_, pause_srv_, save_srv_;

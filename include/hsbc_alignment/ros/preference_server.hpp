@@ -4,7 +4,9 @@
 // preference dataset on disk before the call returns. Callbacks never wait for a human: the learner submits and
 // later hears the answers on ~answers.
 //   services  ~submit (SubmitQueries), ~pending (ListPending), ~answer (AnswerQuery)
-//   topics    ~pending_queries (PendingQueries, latched), ~answers (Answer, every accepted answer)
+//   topics    ~pending_queries (PendingQueries, latched), ~answers (Answer, every accepted answer), ~queries (Query,
+//             every accepted submission): ~queries and ~answers are the dataset as a stream, for `rosbag record`
+//             (learn.launch bag:=...); a bag of them replays like the dataset file (see dataset_bag.hpp)
 //   params    ~dataset (path, required), ~sync (bool, fdatasync every record; default false),
 //             ~publish_period (s, default 0.05: pending_queries at most this often), ~expiry_period (s, default 0.5)
 #include <ros/ros.h>
@@ -37,7 +39,7 @@ class PreferenceServer {
   std::mutex mu_;
   std::unique_ptr<hsbc::PreferenceStore> store_;
   ros::ServiceServer submit_srv_, pending_srv_, answer_srv_;
-  ros::Publisher pending_pub_, answers_pub_;
+  ros::Publisher pending_pub_, answers_pub_, queries_pub_;
   ros::Timer timer_;
   bool dirty_ = true;
   std::vector<int64_t> expired_since_publish_;

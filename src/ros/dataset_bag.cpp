@@ -1,0 +1,88 @@
+#include "hsbc_alignment/ros/dataset_bag.hpp"
+
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+
+#include <map>
+#include <set>
+#include <stdexcept>
+
+#include <hsbc_alignment/Answer.h>
+#include <hsbc_alignment/Query.h>
+
+#include "hsbc_alignment/ros/conversions.hpp"
+
+namespace hsbc_ros {
+
+bool is_bag_path(const std::string& p) { return p.size() > 4 && p.compare(p.size() - 4, 4, ".bag") == 0; }
+
+namespace {
+ros::Time bag_time(double t) { return t > ros::TIME_MIN.toSec() ? ros::Time(t) : ros::TIME_MIN; }
+}  // namespace
+
+void write_dataset_bag(const hsbc::DatasetContents& d, const std::string& bag_path, const std::string& ns) {
+  rosbag::Bag bag;
+  try {
+    bag.open(bag_path, rosbag::bagmode::Write);
+    std::map<int64_t, double> posted;
+    for (const auto& q : d.queries) {
+      posted.emplace(q.query.id, q.posted);
+      bag.write(ns + "/queries", bag_time(q.posted), to_msg(q));
+    }
+    for (const auto& a : d.answers) {
+      hsbc_alignment::Answer m;
+      m.query_id = a.query.id;
+      m.answer = to_answer_code(a.answer);
+      m.answerer = a.answerer;
+      const auto it = posted.find(a.query.id);
+      const ros::Time t = bag_time(it == posted.end() ? 0.0 : it->second);
+      m.stamp = t;
+      bag.write(ns + "/answers", t, m);
+    }
+    bag.close();
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error("bag '" + bag_path + "': " + e.what());
+  }
+}
+
+hsbc::DatasetContents read_dataset_bag(const std::string& bag_path) {
+  hsbc::DatasetContents d;
+  try {
+    rosbag::Bag bag(bag_path, rosbag::bagmode::Read);
+    rosbag::View view(bag);
+    std::map<int64_t, size_t> index;  // query id -> position in d.queries
+    // queries first: an answer may carry the same time stamp as its query, and the view orders by time only
+    for (const rosbag::MessageInstance& mi : view) {
+      if (auto q = mi.instantiate<hsbc_alignment::Query>()) {
+        if (index.count(q->id)) continue;  // asked again after it expired
+        hsbc::PendingQuery p;
+        p.query = from_msg(*q);
+        p.group = q->group;
+        p.posted = q->posted.toSec();
+        p.expires = q->expires.toSec();
+        index[q->id] = d.queries.size();
+        d.queries.push_back(std::move(p));
+      }
+    }
+    for (const rosbag::MessageInstance& mi : view) {
+      if (auto a = mi.instantiate<hsbc_alignment::Answer>()) {
+        const auto it = index.find(a->query_id);
+        hsbc::LabeledQuery l;
+        if (it == index.end() || !from_answer_code(a->answer, l.answer)) {
+          ++d.dropped_lines;
+          continue;
+        }
+        l.query = d.queries[it->second].query;
+        l.answerer = a->answerer;
+        d.answers.push_back(std::move(l));
+      }
+    }
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error("bag '" + bag_path + "': " + e.what());
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error("bag '" + bag_path + "': a malformed query: " + e.what());
+  }
+  return d;
+}
+
+}  // namespace hsbc_ros
