@@ -19,14 +19,14 @@ find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(Threads REQUIRED)
 
-add_message_files(FILES Trajectory.msg Segment.msg Query.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
+add_message_files(FILES Trajectory.msg Clip.msg ClipList.msg Segment.msg Query.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
 add_service_files(FILES SubmitQueries.srv ListPending.srv AnswerQuery.srv GetStatus.srv)
 add_action_files(FILES PlanTrajectory.action)
 generate_messages(DEPENDENCIES std_msgs actionlib_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES hsbc_core hsbc_config hsbc_ros
+  LIBRARIES hsbc_core hsbc_config hsbc_render hsbc_ros
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib tf2_ros
     rosbag_storage
 )
@@ -56,6 +56,13 @@ target_include_directories(hsbc_config PUBLIC include)
 target_compile_definitions(hsbc_config PRIVATE HSBC_SOURCE_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
 target_link_libraries(hsbc_config PUBLIC hsbc_core yaml-cpp)
 
+# ---- offscreen rendering (MuJoCo + OSMesa, no ROS, no X server) and clips through Debian's ffmpeg
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
+add_library(hsbc_render src/render/offscreen_renderer.cpp)
+target_include_directories(hsbc_render PUBLIC include)
+target_link_libraries(hsbc_render PUBLIC hsbc_core PkgConfig::OSMESA)
+
 add_executable(hsbc_session src/tools/hsbc_session.cpp)
 target_link_libraries(hsbc_session hsbc_config)
 
@@ -77,6 +84,9 @@ foreach(node preference_server synthetic_teacher learner planner)
   target_link_libraries(${node} hsbc_ros)
 endforeach()
 
+add_executable(clip_renderer src/nodes/clip_renderer_node.cpp src/ros/clip_renderer.cpp)
+target_link_libraries(clip_renderer hsbc_ros hsbc_render)
+
 add_executable(hsbc_dataset src/tools/hsbc_dataset.cpp)
 target_link_libraries(hsbc_dataset hsbc_ros)
 
@@ -87,14 +97,17 @@ add_executable(hsbc_bench_mppi bench/bench_mppi.cpp)
 target_link_libraries(hsbc_bench_mppi hsbc_config)
 add_executable(hsbc_bench_train bench/bench_train.cpp)
 target_link_libraries(hsbc_bench_train hsbc_config)
+add_executable(hsbc_bench_render bench/bench_render.cpp)
+target_link_libraries(hsbc_bench_render hsbc_render hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_ros hsbc_session hsbc_dataset preference_server synthetic_teacher learner planner
-  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs
+install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_session hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer
+  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs hsbc_bench_render
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+catkin_install_python(PROGRAMS scripts/label_queries.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 install(DIRECTORY config models launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
@@ -120,6 +133,10 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_core_planning hsbc_config)
   target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
 
+  catkin_add_gtest(test_render test/render/test_render.cpp test/core/test_main.cpp)
+  target_link_libraries(test_render hsbc_render hsbc_config)
+  target_compile_definitions(test_render PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
+
   # message converters, no master
   catkin_add_gtest(test_ros_conversions test/ros/test_conversions.cpp)
   target_link_libraries(test_ros_conversions hsbc_ros)
@@ -140,7 +157,10 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest_gtest(test_ros_planner test/ros/planner.test test/ros/test_planner.cpp)
   target_link_libraries(test_ros_planner hsbc_ros)
   add_rostest(test/ros/two_planners.test DEPENDENCIES test_ros_session)
+  add_rostest(test/ros/label_queries.test DEPENDENCIES preference_server)
+  add_rostest(test/ros/human_session.test DEPENDENCIES learner planner preference_server synthetic_teacher clip_renderer)
   roslaunch_add_file_check(launch/learn.launch)
   roslaunch_add_file_check(launch/planners.launch)
+  roslaunch_add_file_check(launch/learn_human.launch)
   roslaunch_add_file_check(launch/replay.launch dataset:=/tmp/preferences.log)
 endif()

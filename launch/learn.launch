@@ -10,6 +10,7 @@
   <arg name="method" default="hsbc"/>
   <arg name="teacher" default="flips:2"/>
   <arg name="teacher_delay" default="0"/>
+  <arg name="teacher_limit" default="0"/>  <!-- the teacher answers only the first this many queries (0: all) -->
   <arg name="gamma" default="0.2"/>
   <arg name="seed" default="1"/>
   <arg name="rounds" default="51"/>
@@ -43,6 +44,7 @@
     <param name="teacher" value="$(arg teacher)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="delay" value="$(arg teacher_delay)"/>
+    <param name="limit" value="$(arg teacher_limit)"/>
   </node>
 
   <include if="$(eval int(planners) > 0)" file="$(find hsbc_alignment)/launch/planners.launch">

@@ -15,7 +15,7 @@ PACKAGES=(
   libactionlib-dev ros-actionlib-msgs libactionlib-msgs-dev python3-actionlib-msgs
   libtf2-ros-dev libsensor-msgs-dev ros-sensor-msgs python3-sensor-msgs libgeometry-msgs-dev ros-geometry-msgs
   python3-geometry-msgs librosbag-storage-dev python3-rosbag
-  libmujoco-dev libqhull-dev libmujoco-samples
+  libmujoco-dev libqhull-dev libmujoco-samples libosmesa6-dev ffmpeg
   libeigen3-dev libyaml-cpp-dev libgtest-dev googletest
 )
 missing=()

@@ -25,3 +25,4 @@ bt_temperature: 10
 eta: 0.75
 random_rounds: 5
 segment_pairs_per_traj: 2
+camera: {camera: fixed}   # rendered query clips (see CameraSpec)

@@ -26,3 +26,4 @@ bt_temperature: 3
 eta: 0.70
 random_rounds: 20
 segment_pairs_per_traj: 3
+camera: {track_body: torso, distance: 4, azimuth: 90, elevation: -10}   # rendered query clips

@@ -22,3 +22,4 @@ bt_temperature: 3
 eta: 0.75
 random_rounds: 5
 segment_pairs_per_traj: 2
+camera: {track_body: torso, distance: 3, azimuth: 90, elevation: -10}   # rendered query clips: follows the walker

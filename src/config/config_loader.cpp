@@ -142,6 +142,16 @@ TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
   r.get("eta", t.eta);
   r.get("random_rounds", t.random_rounds);
   r.get("segment_pairs_per_traj", t.segment_pairs_per_traj);
+  {
+    Reader c(r.child("camera"), file, "task.camera");
+    c.get("camera", t.camera.camera);
+    c.get("track_body", t.camera.track_body);
+    c.get("lookat", t.camera.lookat);
+    c.get("distance", t.camera.distance);
+    c.get("azimuth", t.camera.azimuth);
+    c.get("elevation", t.camera.elevation);
+    c.finish();
+  }
   r.finish();
   t.validate();
   return t;

@@ -77,7 +77,15 @@ void MppiSettings::validate(const std::string& prefix) const {
   if (samples_per_chunk < 1) bad(prefix + ".samples_per_chunk", "must be >= 1");
 }
 
+void CameraSpec::validate() const {
+  if (lookat.size() != 3) bad("task.camera.lookat", "must hold 3 values (x, y, z)");
+  if (!(distance > 0) || !std::isfinite(distance)) bad("task.camera.distance", "must be finite and > 0");
+  if (!std::isfinite(azimuth)) bad("task.camera.azimuth", "must be finite");
+  if (!(elevation >= -90 && elevation <= 90)) bad("task.camera.elevation", "must be in [-90, 90] degrees");
+}
+
 void TaskSpec::validate() const {
+  camera.validate();
   if (name.empty()) bad("task.name", "must not be empty");
   if (model_file.empty()) bad("task.model_file", "must not be empty");
   if (!(timestep >= 0.0) || !std::isfinite(timestep)) bad("task.timestep", "must be finite and >= 0 (0 keeps the model's)");

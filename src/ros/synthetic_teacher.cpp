@@ -16,6 +16,8 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) {
   if (!(delay_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("delay") + " must be >= 0");
   const std::string server = param_or<std::string>(pnh, "server", "preference_server");
   answerer_ = param_or<std::string>(pnh, "answerer", "teacher:" + spec);
+  limit_ = param_or<int>(pnh, "limit", 0);
+  if (limit_ < 0) throw std::invalid_argument("parameter " + pnh.resolveName("limit") + " must be >= 0");
   try {
     teacher_ = std::make_unique<hsbc::Teacher>(spec, hsbc::Session::teacher_seed(static_cast<uint64_t>(seed)));
   } catch (const std::invalid_argument& e) {
@@ -56,10 +58,20 @@ void SyntheticTeacher::on_timer(const ros::TimerEvent&) {
       if (groups_.empty()) return;
       auto it = groups_.begin();
       if ((ros::WallTime::now() - first_seen_[it->first]).toSec() < delay_) return;
-      for (auto& kv : it->second) batch.push_back(std::move(kv.second));
+      for (auto& kv : it->second) {
+        if (limit_ > 0 && taken_ >= limit_) {  // the rest is for people
+          if (!said_limit_) ROS_INFO("synthetic_teacher: gave its %d answers; the rest are left to people", limit_);
+          said_limit_ = true;
+          done_.insert(kv.first);
+          continue;
+        }
+        ++taken_;
+        batch.push_back(std::move(kv.second));
+      }
       first_seen_.erase(it->first);
       groups_.erase(it);
       for (const auto& q : batch) done_.insert(q.id);
+      if (batch.empty()) return;
     }
     try {
       const auto answers = teacher_->answer(batch);

@@ -43,6 +43,17 @@ struct MppiSettings {
   void validate(const std::string& prefix) const;
 };
 
+/// How the task is filmed for people (rendered query clips). Either a camera of the model (`camera`), or a free
+/// camera looking at `lookat` (world) or following a body (`track_body`, e.g. a walker's torso) from `distance`,
+/// `azimuth` and `elevation` (degrees).
+struct CameraSpec {
+  std::string camera;               // a named camera of the model ("" : the free camera below)
+  std::string track_body;           // "" : fixed at lookat
+  std::vector<double> lookat{0, 0, 0.5};
+  double distance = 3.0, azimuth = 90.0, elevation = -15.0;
+  void validate() const;            // throws std::invalid_argument naming the field
+};
+
 struct TaskSpec {
   std::string name;
   std::string model_file;           // absolute, or relative to the directory of the file that named it
@@ -66,6 +77,7 @@ struct TaskSpec {
   double eta = 0.75;                // disagreement threshold
   int random_rounds = 5;
   int segment_pairs_per_traj = 2;
+  CameraSpec camera;                // for rendering only: not part of what a trajectory depends on
   void validate() const;            // throws std::invalid_argument naming the field
 };
 

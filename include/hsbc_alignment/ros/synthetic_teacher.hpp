@@ -6,7 +6,8 @@
 //   calls       <server>/answer
 //   params      ~teacher (spec, required, e.g. "flips:2" or "stoc:5+mistake:0.2"), ~seed (the session's seed,
 //               default 1), ~delay (s per group before answering, default 0), ~server (default "preference_server"),
-//               ~answerer (default "teacher:<spec>")
+//               ~answerer (default "teacher:<spec>"), ~limit (answer only the first this many queries, then leave
+//               the rest to people: the paper's protocol of simulated labels first; default 0: no limit)
 #include <ros/ros.h>
 
 #include <deque>
@@ -41,6 +42,8 @@ class SyntheticTeacher {
   std::set<int64_t> done_;                                     // ids answered (or refused) already
   std::deque<std::pair<int64_t, hsbc::Answer>> retry_;          // answers the server could not be reached for
   long answered_ = 0;
+  int limit_ = 0, taken_ = 0;
+  bool said_limit_ = false;
 };
 
 }  // namespace hsbc_ros

@@ -1,0 +1,59 @@
+<?xml version="1.0"?>
+<!-- A session with people, the paper's protocol: the synthetic teacher gives the first `simulated_labels` labels,
+     then people answer (every answer in the dataset is marked with who gave it; several people may answer at once).
+     Every query is rendered as a clip (both segments side by side) before a person is shown it:
+       roslaunch hsbc_alignment learn_human.launch session_dir:=/tmp/h1
+       rosrun hsbc_alignment label_queries.py, in another terminal, with the option "name" (who answers) and
+       "open" (show the clips; see the README for the exact command line)
+     or the rviz panel. Defaults: cartpole, HSBC with gamma 0.2, 50 simulated (oracle) labels, then people, 10 rounds
+     (the paper's "50 simulated + 50 human labels"). -->
+<launch>
+  <arg name="task" default="cartpole"/>
+  <arg name="method" default="hsbc"/>
+  <arg name="gamma" default="0.2"/>
+  <arg name="seed" default="1"/>
+  <arg name="rounds" default="10"/>
+  <arg name="simulated_labels" default="50"/>  <!-- 0: people from the first query -->
+  <arg name="teacher" default="oracle"/>       <!-- the simulated labels' teacher -->
+  <arg name="teacher_delay" default="0"/>     <!-- s the teacher waits per group (e.g. to watch the clips come) -->
+  <arg name="planners" default="1"/>
+  <arg name="threads" default="2"/>
+  <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_human)"/>
+  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
+  <arg name="args" default=""/>
+  <arg name="ttl" default="0"/>
+  <arg name="resume" default="false"/>
+  <arg name="clip_dir" default="$(arg session_dir)/clips"/>
+  <arg name="clip_format" default="gif"/>       <!-- gif | mp4 -->
+  <arg name="clip_width" default="320"/>        <!-- of one segment's view -->
+  <arg name="clip_height" default="240"/>
+  <arg name="clip_fps" default="20"/>
+
+  <include file="$(find hsbc_alignment)/launch/learn.launch">
+    <arg name="task" value="$(arg task)"/>
+    <arg name="method" value="$(arg method)"/>
+    <arg name="gamma" value="$(arg gamma)"/>
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="rounds" value="$(arg rounds)"/>
+    <arg name="teacher" value="$(eval 'none' if int(simulated_labels) == 0 else teacher)"/>
+    <arg name="teacher_limit" value="$(arg simulated_labels)"/>
+    <arg name="teacher_delay" value="$(arg teacher_delay)"/>
+    <arg name="planners" value="$(arg planners)"/>
+    <arg name="threads" value="$(arg threads)"/>
+    <arg name="session_dir" value="$(arg session_dir)"/>
+    <arg name="config" value="$(arg config)"/>
+    <arg name="args" value="$(arg args)"/>
+    <arg name="ttl" value="$(arg ttl)"/>
+    <arg name="resume" value="$(arg resume)"/>
+  </include>
+
+  <node pkg="hsbc_alignment" type="clip_renderer" name="clip_renderer" output="screen">
+    <param name="config" value="$(arg config)"/>
+    <param name="args" value="task=$(arg task) $(arg args)"/>
+    <param name="clip_dir" value="$(arg clip_dir)"/>
+    <param name="format" value="$(arg clip_format)"/>
+    <param name="width" value="$(arg clip_width)"/>
+    <param name="height" value="$(arg clip_height)"/>
+    <param name="fps" value="$(arg clip_fps)"/>
+  </node>
+</launch>
