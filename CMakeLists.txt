@@ -13,7 +13,7 @@ endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib
-  tf2_ros rosbag_storage message_generation)
+  tf2_ros rosbag_storage rviz pluginlib message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
@@ -26,7 +26,7 @@ generate_messages(DEPENDENCIES std_msgs actionlib_msgs)
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES hsbc_core hsbc_config hsbc_render hsbc_ros
+  LIBRARIES hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz
   CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib tf2_ros
     rosbag_storage
 )
@@ -87,6 +87,15 @@ endforeach()
 add_executable(clip_renderer src/nodes/clip_renderer_node.cpp src/ros/clip_renderer.cpp)
 target_link_libraries(clip_renderer hsbc_ros hsbc_render)
 
+# ---- rviz panel plugin (Qt, the version rviz was built with)
+find_package(Qt5 ${rviz_QT_VERSION} EXACT REQUIRED COMPONENTS Widgets)
+set(CMAKE_AUTOMOC ON)
+add_library(hsbc_rviz src/rviz/answer_panel.cpp include/hsbc_alignment/rviz/answer_panel.hpp)
+target_include_directories(hsbc_rviz PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(hsbc_rviz ${catkin_LIBRARIES} Qt5::Widgets)
+add_dependencies(hsbc_rviz ${PROJECT_NAME}_generate_messages_cpp)
+set(CMAKE_AUTOMOC OFF)
+
 add_executable(hsbc_dataset src/tools/hsbc_dataset.cpp)
 target_link_libraries(hsbc_dataset hsbc_ros)
 
@@ -102,14 +111,15 @@ target_link_libraries(hsbc_bench_render hsbc_render hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_session hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer
+install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_session hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer
   hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs hsbc_bench_render
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 catkin_install_python(PROGRAMS scripts/label_queries.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
-install(DIRECTORY config models launch DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(FILES plugin_description.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(DIRECTORY config models launch rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # ---- tests: gtest tier (no ROS master needed)
 if(CATKIN_ENABLE_TESTING)
@@ -158,6 +168,7 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_ros_planner hsbc_ros)
   add_rostest(test/ros/two_planners.test DEPENDENCIES test_ros_session)
   add_rostest(test/ros/label_queries.test DEPENDENCIES preference_server)
+  add_rostest(test/ros/rviz_panel.test DEPENDENCIES preference_server hsbc_rviz)
   add_rostest(test/ros/human_session.test DEPENDENCIES learner planner preference_server synthetic_teacher clip_renderer)
   roslaunch_add_file_check(launch/learn.launch)
   roslaunch_add_file_check(launch/planners.launch)

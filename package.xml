@@ -24,8 +24,13 @@
   <depend>tf2_ros</depend>
   <depend>rosbag_storage</depend>
   <exec_depend>rosbag</exec_depend>
+  <depend>rviz</depend>
+  <depend>pluginlib</depend>
   <exec_depend>message_runtime</exec_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>roslaunch</test_depend>
+  <export>
+    <rviz plugin="${prefix}/plugin_description.xml"/>
+  </export>
 </package>

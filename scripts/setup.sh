@@ -16,6 +16,7 @@ PACKAGES=(
   libtf2-ros-dev libsensor-msgs-dev ros-sensor-msgs python3-sensor-msgs libgeometry-msgs-dev ros-geometry-msgs
   python3-geometry-msgs librosbag-storage-dev python3-rosbag
   libmujoco-dev libqhull-dev libmujoco-samples libosmesa6-dev ffmpeg
+  rviz librviz-dev xvfb x11-apps xdotool imagemagick
   libeigen3-dev libyaml-cpp-dev libgtest-dev googletest
 )
 missing=()

@@ -107,7 +107,8 @@ void PlannerNode::execute(const hsbc_alignment::PlanTrajectoryGoalConstPtr& goal
   ros::WallTime last_fb, last_viz;
   req.progress = [&](int done, const mjData& d) {
     const ros::WallTime now = ros::WallTime::now();
-    if (done == req.length || (now - last_fb).toSec() >= 0.1) {
+    // not for the last step: the result says it, and a feedback arriving after the result confuses clients
+    if (done < req.length && (now - last_fb).toSec() >= 0.1) {
       fb.steps_done = done;
       server_->publishFeedback(fb);
       last_fb = now;

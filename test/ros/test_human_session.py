@@ -13,6 +13,7 @@ import rospkg
 import rospy
 import rostest
 from hsbc_alignment.msg import Clip, LearningStatus
+from hsbc_testing import answers
 
 PKG = "hsbc_alignment"
 
@@ -57,21 +58,17 @@ class HumanSession(unittest.TestCase):
         self.assertEqual(s.state, "done", s.message + "".join(out))
         self.assertEqual(s.round, 3)
 
-        answers = []
-        for line in open(os.path.join(session_dir, "preferences.log")):
-            f = line.split()
-            if f and f[0] == "A":
-                answers.append((int(f[1]), f[2], f[3]))
-        self.assertEqual(len(answers), 30, "".join(out))
-        self.assertEqual([a[2] for a in answers[:20]], ["teacher:oracle"] * 20)
-        self.assertEqual([a[2] for a in answers[20:]], ["alice"] * 10, "".join(out))
-        self.assertTrue(all(a[1] == "SECOND" for a in answers[20:]))
+        got = answers(os.path.join(session_dir, "preferences.log"))
+        self.assertEqual(len(got), 30, "".join(out))
+        self.assertEqual([a[2] for a in got[:20]], ["teacher:oracle"] * 20)
+        self.assertEqual([a[2] for a in got[20:]], ["alice"] * 10, "".join(out))
+        self.assertTrue(all(a[1] == "SECOND" for a in got[20:]))
         # every query alice answered was shown with its clip, a GIF that exists
         self.assertEqual(len(shown), 10, "".join(out))
         for path in shown:
             with open(path, "rb") as f:
                 self.assertEqual(f.read(6), b"GIF89a", path)
-        alice_ids = set(a[0] for a in answers[20:])
+        alice_ids = set(a[0] for a in got[20:])
         clip_ids = set(c.query_id for c in clips)
         self.assertTrue(alice_ids <= clip_ids, "clips announced: %s" % sorted(clip_ids))
         for c in clips:

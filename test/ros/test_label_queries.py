@@ -14,42 +14,16 @@ import unittest
 import rospkg
 import rospy
 import rostest
-from hsbc_alignment.msg import Query, Segment
+from hsbc_alignment.msg import Query
 from hsbc_alignment.srv import SubmitQueries
+from hsbc_testing import answers, tiny_segment, wait_for
 
 PKG = "hsbc_alignment"
-
-
-def segment(seed):
-    s = Segment()
-    s.traj_seed, s.start, s.length, s.feature_dim = seed, 0, 2, 1
-    s.features = [0.5, 0.25]
-    s.true_reward = [1.0, 0.0]
-    return s
 
 
 def start_server(dataset):
     return subprocess.Popen(["rosrun", PKG, "preference_server", "__name:=preference_server", "_dataset:=" + dataset],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def answers(dataset):
-    out = []
-    if os.path.exists(dataset):
-        for line in open(dataset):
-            f = line.split()
-            if f and f[0] == "A":
-                out.append((int(f[1]), f[2], f[3]))
-    return out
-
-
-def wait_for(pred, timeout, what):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if pred():
-            return
-        time.sleep(0.05)
-    raise AssertionError("timed out waiting for " + what)
 
 
 class LabelQueries(unittest.TestCase):
@@ -62,7 +36,7 @@ class LabelQueries(unittest.TestCase):
         for i in range(3):
             q = Query()
             q.id, q.round, q.group, q.disagreement = i, 0, 0, 1.0
-            q.first, q.second = segment(10 + i), segment(20 + i)
+            q.first, q.second = tiny_segment(10 + i), tiny_segment(20 + i)
             qs.append(q)
         res = rospy.ServiceProxy("/preference_server/submit", SubmitQueries)(qs, 0, 0.0)
         self.assertTrue(res.success, res.message)

@@ -74,7 +74,8 @@ TEST_F(Fixture, GoalsGiveTheInProcessPlannersTrajectories) {
     expect_same(hsbc_ros::from_msg(client->getResult()->trajectory), local->rollout(r));
     ros::WallDuration(0.05).sleep();  // feedback travels on its own topic
     EXPECT_GT(feedback, 0);
-    EXPECT_EQ(last_done, r.length) << "the last feedback reports every step";
+    EXPECT_GT(last_done, 0);
+    EXPECT_LT(last_done, r.length) << "the last step is reported by the result, not by feedback";
   }
 }
 

@@ -1,0 +1,38 @@
+"""Helpers shared by the Python rostests (imported from the test scripts' own directory)."""
+import os
+import time
+
+from hsbc_alignment.msg import Segment
+
+
+def tiny_segment(seed):
+    """A two-step segment of one feature: enough for the server, the labelling script and the panel."""
+    s = Segment()
+    s.traj_seed, s.start, s.length, s.feature_dim = seed, 0, 2, 1
+    s.features = [0.5, 0.25]
+    s.true_reward = [1.0, 0.0]
+    return s
+
+
+def answers(dataset):
+    """The answer records of a preferences.log, in order: (query id, answer, answerer)."""
+    out = []
+    if os.path.exists(dataset):
+        for line in open(dataset):
+            f = line.split()
+            if f and f[0] == "A":
+                out.append((int(f[1]), f[2], f[3]))
+    return out
+
+
+def wait_for(pred, timeout, what=None):
+    """pred()'s first true value within timeout seconds; None then, or AssertionError naming `what` if given."""
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        r = pred()
+        if r:
+            return r
+        time.sleep(0.05)
+    if what:
+        raise AssertionError("timed out waiting for " + what)
+    return None

@@ -1,0 +1,118 @@
+#!/usr/bin/env python3
+"""rostest: rviz under Xvfb with rviz/human.rviz and the answer panel. A screenshot is not blank and shows the
+panel; a click on "First better" and one on "Second better", found on the screenshot by their colours, deliver
+FIRST and SECOND answers, marked with the panel's answerer, to the preference server's dataset."""
+import os
+import random
+import subprocess
+import time
+import unittest
+
+import rospkg
+import rospy
+import rostest
+from hsbc_alignment.msg import Query
+from hsbc_alignment.srv import SubmitQueries
+from hsbc_testing import answers, tiny_segment, wait_for
+
+PKG = "hsbc_alignment"
+# the buttons' flat colours (green First, blue Second): found by which channel dominates, whatever the style's shading
+def greenish(r, g, b):
+    return g > r + 50 and g > b + 50
+
+
+def blueish(r, g, b):
+    return b > r + 100 and b > g + 50
+
+
+SCREEN = (1280, 800)
+
+
+def screenshot(display):
+    """The screen as (width, height, rgb bytes), through xwd and ImageMagick."""
+    xwd = subprocess.run(["xwd", "-root", "-silent", "-display", display], check=True, capture_output=True).stdout
+    rgb = subprocess.run(["convert", "xwd:-", "-depth", "8", "rgb:-"], input=xwd, check=True, capture_output=True).stdout
+    w, h = SCREEN
+    assert len(rgb) == w * h * 3, "a screenshot of %d bytes" % len(rgb)
+    return w, h, rgb
+
+
+def find_colour(shot, test):
+    """Centre (median) of the pixels that pass test(r, g, b) -- a flat button --, or None when too few do."""
+    w, h, px = shot
+    xs, ys = [], []
+    for y in range(0, h, 2):
+        row = y * w * 3
+        for x in range(0, w, 2):
+            i = row + x * 3
+            if test(px[i], px[i + 1], px[i + 2]):
+                xs.append(x)
+                ys.append(y)
+    if len(xs) < 200:
+        return None
+    xs.sort()
+    ys.sort()
+    return xs[len(xs) // 2], ys[len(ys) // 2]
+
+
+class RvizPanel(unittest.TestCase):
+    def test_screenshot_and_clicks_answer(self):
+        dataset = rospy.get_param("~dataset")
+        rospy.wait_for_service("/preference_server/submit", timeout=30)
+        qs = []
+        for i in range(2):
+            q = Query()
+            q.id, q.round, q.group, q.disagreement = i, 4, 0, 0.75
+            q.first, q.second = tiny_segment(10 + i), tiny_segment(20 + i)
+            qs.append(q)
+        self.assertTrue(rospy.ServiceProxy("/preference_server/submit", SubmitQueries)(qs, 0, 0.0).success)
+
+        display = ":%d" % random.randint(200, 900)
+        xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "%dx%dx24" % SCREEN, "-nolisten", "tcp"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        env = dict(os.environ, DISPLAY=display, USER="rviz_tester")
+        config = os.path.join(rospkg.RosPack().get_path(PKG), "rviz", "human.rviz")
+        rviz = None
+        try:
+            time.sleep(1.0)
+            rviz = subprocess.Popen(["rosrun", "rviz", "rviz", "-d", config], env=env,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            # the panel shows the first query: its green button is there once rviz has drawn
+            first = wait_for(lambda: find_colour(screenshot(display), greenish), 60)
+            self.assertIsNotNone(first, "no 'First better' button on the screen")
+            time.sleep(1.0)
+            shot = screenshot(display)
+            w, h, px = shot
+            sample = px[::97]
+            mean = sum(sample) / len(sample)
+            std = (sum((v - mean) ** 2 for v in sample) / len(sample)) ** 0.5
+            self.assertGreater(std, 20, "a blank screenshot")
+
+            subprocess.run(["xdotool", "mousemove", str(first[0]), str(first[1]), "click", "1"], env=env, check=True)
+            self.assertTrue(wait_for(lambda: len(answers(dataset)) == 1, 20), "the click delivered no answer")
+            self.assertEqual(answers(dataset)[0], (0, "FIRST", "rviz_tester"))
+
+            second = find_colour(screenshot(display), blueish)
+            self.assertIsNotNone(second, "no 'Second better' button")
+            subprocess.run(["xdotool", "mousemove", str(second[0]), str(second[1]), "click", "1"], env=env, check=True)
+            self.assertTrue(wait_for(lambda: len(answers(dataset)) == 2, 20), "the second click delivered no answer")
+            self.assertEqual(answers(dataset)[1], (1, "SECOND", "rviz_tester"))
+            # nothing is pending now: the buttons are disabled, a click delivers nothing
+            time.sleep(1.0)
+            subprocess.run(["xdotool", "mousemove", str(first[0]), str(first[1]), "click", "1"], env=env, check=True)
+            time.sleep(1.0)
+            self.assertEqual(len(answers(dataset)), 2)
+        finally:
+            if rviz is not None:
+                rviz.terminate()
+                try:
+                    rviz.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    rviz.kill()
+            xvfb.terminate()
+            xvfb.wait(timeout=20)
+
+
+if __name__ == "__main__":
+    rospy.init_node("test_rviz_panel")
+    rostest.rosrun(PKG, "rviz_panel_checks", RvizPanel)
