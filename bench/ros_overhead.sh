@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # ROS overhead: the same session (seed, settings) through the ROS nodes (roslaunch learn.launch: learner, planner node,
 # preference server, synthetic teacher) and through the ROS-free hsbc_session, one after the other; compares wall times and
-# checks that both asked and labelled the same queries. Writes bench/results/ros_overhead.md.
-#   bench/ros_overhead.sh [rounds] [seed]          (default: 51 rounds, seed 1: the README's main job)
+# checks that both asked and labelled the same queries (ABBA order, see below). Writes bench/results/ros_overhead.md.
+#   [COOLDOWN=s] bench/ros_overhead.sh [rounds] [seed]   (default: 51 rounds, seed 1: the README's main job)
 # Run it on an otherwise idle machine: both runs use 2 threads.
 set -eo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -14,37 +14,62 @@ SEED="${2:-1}"
 source "$ROOT/.catkin_ws/devel/setup.bash"
 OUT="$(mktemp -d /tmp/hsbc_ros_overhead.XXXXXX)"
 cd "$ROOT"
-t0=$(date +%s.%N)
-"$ROOT/.catkin_ws/devel/lib/hsbc_alignment/hsbc_session" --config config/session.yaml seed="$SEED" rounds="$ROUNDS" \
-  output_dir="$OUT/plain" >"$OUT/plain.log" 2>&1
-t1=$(date +%s.%N)
-roslaunch hsbc_alignment learn.launch seed:="$SEED" rounds:="$ROUNDS" session_dir:="$OUT/ros" >"$OUT/ros.log" 2>&1
-t2=$(date +%s.%N)
-same=no
-cmp -s "$OUT/plain/labels.csv" "$OUT/ros/labels.csv" && same=yes
-/usr/bin/python3 - "$OUT" "$t0" "$t1" "$t2" "$same" "$ROUNDS" "$SEED" <<'PY'
-import json, os, subprocess, sys, time
-out, t0, t1, t2, same, rounds, seed = sys.argv[1], *map(float, sys.argv[2:5]), sys.argv[5], sys.argv[6], sys.argv[7]
-p = json.load(open(os.path.join(out, "plain/summary.json")))
-r = json.load(open(os.path.join(out, "ros/summary.json")))
-def col(path, name):
-    rows = [l.rstrip("\n").split(",") for l in open(path)]
+# ABBA order (plain, ros, ros, plain) with a pause before each run (COOLDOWN seconds, default 120): on this VM the
+# second of two back-to-back sessions ran 16 % slower than the first, ROS or not (two plain sessions in a row:
+# 204.6 s, then 237.9 s); the pause and the order keep that out of the comparison.
+export COOLDOWN="${COOLDOWN:-120}"
+run_plain() {
+  local t0 t1
+  sleep "$COOLDOWN"
+  t0=$(date +%s.%N)
+  "$ROOT/.catkin_ws/devel/lib/hsbc_alignment/hsbc_session" --config config/session.yaml seed="$SEED" rounds="$ROUNDS" \
+    output_dir="$OUT/$1" >"$OUT/$1.log" 2>&1
+  t1=$(date +%s.%N)
+  echo "$t0 $t1" >"$OUT/$1.wall"
+}
+run_ros() {
+  local t0 t1
+  sleep "$COOLDOWN"
+  t0=$(date +%s.%N)
+  roslaunch hsbc_alignment learn.launch seed:="$SEED" rounds:="$ROUNDS" session_dir:="$OUT/$1" >"$OUT/$1.log" 2>&1
+  t1=$(date +%s.%N)
+  echo "$t0 $t1" >"$OUT/$1.wall"
+}
+run_plain plain1
+run_ros ros1
+run_ros ros2
+run_plain plain2
+/usr/bin/python3 - "$OUT" "$ROUNDS" "$SEED" <<'PY'
+import filecmp, json, os, subprocess, sys, time
+out, rounds, seed = sys.argv[1], sys.argv[2], sys.argv[3]
+def col(d, name):
+    rows = [l.rstrip("\n").split(",") for l in open(os.path.join(out, d, "rounds.csv"))]
     i = rows[0].index(name)
     return sum(float(x[i]) for x in rows[1:])
+def wall(d):
+    t0, t1 = map(float, open(os.path.join(out, d + ".wall")).read().split())
+    return t1 - t0
 commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
 dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
 cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")]
-plain_wall, ros_wall = t1 - t0, t2 - t1
+runs = [("plain1", "hsbc_session (no ROS), 1st"), ("ros1", "roslaunch learn.launch, 2nd"),
+        ("ros2", "roslaunch learn.launch, 3rd"), ("plain2", "hsbc_session (no ROS), 4th")]
 lines = ["# ROS overhead: learn.launch vs hsbc_session", "",
          "commit %s%s, %s, %s, %d hardware threads" % (commit, " (with uncommitted changes)" if dirty else "",
                                                        time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), cpu[0] if cpu else "?", len(cpu)), "",
-         "Same seed (%s) and settings (config/session.yaml, %s rounds, 2 threads). command: `bench/ros_overhead.sh %s %s`" % (seed, rounds, rounds, seed), "",
-         "| run | process wall s | session wall s (summary.json) | sum of round times s | training s | learned return |",
+         "Same seed (%s) and settings (config/session.yaml, %s rounds, 2 threads; learn.launch with its default planner "
+         "node), run in the order plain, ROS, ROS, plain, %s s pause before each. command: `bench/ros_overhead.sh %s %s`" % (seed, rounds, os.environ.get("COOLDOWN", "120"), rounds, seed), "",
+         "| run | process wall s | session wall s (summary.json) | rollouts s | training s | learned return |",
          "|---|---|---|---|---|---|"]
-for name, w, s, d in (("hsbc_session (no ROS)", plain_wall, p, "plain"), ("roslaunch learn.launch", ros_wall, r, "ros")):
-    lines.append("| %s | %.1f | %.1f | %.1f | %.1f | %.2f |" % (name, w, s["wall_seconds"], col(os.path.join(out, d, "rounds.csv"), "t_round"),
-                                                           col(os.path.join(out, d, "rounds.csv"), "t_train"), s["learned_return"]))
-lines += ["", "ROS overhead (process wall): %+.1f %%. Same labels in both (labels.csv identical): %s." % (100 * (ros_wall / plain_wall - 1), same), ""]
+for d, name in runs:
+    s = json.load(open(os.path.join(out, d, "summary.json")))
+    lines.append("| %s | %.1f | %.1f | %.1f | %.1f | %.2f |" % (name, wall(d), s["wall_seconds"], col(d, "t_rollout"),
+                                                          col(d, "t_train"), s["learned_return"]))
+plain = (wall("plain1") + wall("plain2")) / 2
+ros = (wall("ros1") + wall("ros2")) / 2
+same = all(filecmp.cmp(os.path.join(out, "plain1/labels.csv"), os.path.join(out, d, "labels.csv"), shallow=False) for d, _ in runs)
+lines += ["", "ROS overhead (mean process wall, ROS vs plain): %+.1f %% (%.1f s vs %.1f s). Same labels in all four "
+          "(labels.csv identical): %s." % (100 * (ros / plain - 1), ros, plain, "yes" if same else "NO"), ""]
 text = "\n".join(lines)
 print(text)
 os.makedirs("bench/results", exist_ok=True)

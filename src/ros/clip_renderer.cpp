@@ -90,6 +90,9 @@ void ClipRenderer::on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m)
   for (auto it = frames_.begin(); it != frames_.end();)
     if (!now.count(it->first)) it = frames_.erase(it);
     else ++it;
+  for (auto it = queued_.begin(); it != queued_.end();)  // a query asked again (after it expired) is shown again
+    if (!now.count(*it)) it = queued_.erase(it);
+    else ++it;
   for (const auto& kv : now)
     if (!queued_.count(kv.first)) {
       queued_.insert(kv.first);

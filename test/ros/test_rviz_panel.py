@@ -3,7 +3,6 @@
 panel; a click on "First better" and one on "Second better", found on the screenshot by their colours, deliver
 FIRST and SECOND answers, marked with the panel's answerer, to the preference server's dataset."""
 import os
-import random
 import subprocess
 import time
 import unittest
@@ -67,18 +66,23 @@ class RvizPanel(unittest.TestCase):
             qs.append(q)
         self.assertTrue(rospy.ServiceProxy("/preference_server/submit", SubmitQueries)(qs, 0, 0.0).success)
 
-        display = ":%d" % random.randint(200, 900)
-        xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "%dx%dx24" % SCREEN, "-nolisten", "tcp"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # Xvfb picks a free display and writes its number to the pipe once it accepts clients
+        rfd, wfd = os.pipe()
+        xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(wfd), "-screen", "0", "%dx%dx24" % SCREEN, "-nolisten", "tcp"],
+                                pass_fds=(wfd,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(wfd)
+        with os.fdopen(rfd) as f:
+            number = f.readline().strip()
+        self.assertTrue(number.isdigit(), "Xvfb did not start")
+        display = ":" + number
         env = dict(os.environ, DISPLAY=display, USER="rviz_tester")
         config = os.path.join(rospkg.RosPack().get_path(PKG), "rviz", "human.rviz")
         rviz = None
         try:
-            time.sleep(1.0)
             rviz = subprocess.Popen(["rosrun", "rviz", "rviz", "-d", config], env=env,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             # the panel shows the first query: its green button is there once rviz has drawn
-            first = wait_for(lambda: find_colour(screenshot(display), greenish), 60)
+            first = wait_for(lambda: find_colour(screenshot(display), greenish), 90)
             self.assertIsNotNone(first, "no 'First better' button on the screen")
             time.sleep(1.0)
             shot = screenshot(display)

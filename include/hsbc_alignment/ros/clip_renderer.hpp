@@ -58,7 +58,7 @@ class ClipRenderer {
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Job> jobs_;
-  std::set<int64_t> queued_;                       // queued or done
+  std::set<int64_t> queued_;                       // pending, and queued or rendered
   std::map<int64_t, hsbc_alignment::Clip> ready_;  // pending queries whose clips exist
   std::map<int64_t, Job> pending_;                 // the server's pending queries, last heard
   std::map<int64_t, std::vector<hsbc::Image>> frames_;  // frames kept for ~image (a few queries, oldest first)
