@@ -78,7 +78,7 @@ EvalResult evaluate(RolloutProvider& provider, const Task& task, const RewardEns
   if (!task.has_true_reward())
     throw std::invalid_argument("evaluation: task '" + task.spec().name + "' has no ground-truth reward");
   const auto t0 = std::chrono::steady_clock::now();
-  EvalResult r = score_evaluation(provider.plan(evaluation_requests(ensemble, s, seed)), ensemble ? ensemble : scored, s);
+  EvalResult r = score_evaluation(plan_all(provider, evaluation_requests(ensemble, s, seed)), ensemble ? ensemble : scored, s);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -1,10 +1,18 @@
 #include "hsbc_alignment/core/rollout_provider.hpp"
 
 #include <cstdio>
-#include <cstring>
+#include <stdexcept>
 #include <vector>
 
 namespace hsbc {
+
+std::vector<Trajectory> plan_all(RolloutProvider& provider, const std::vector<RolloutRequest>& requests) {
+  std::vector<Trajectory> planned = provider.plan(requests);
+  if (planned.size() != requests.size())
+    throw std::runtime_error("rollout provider returned " + std::to_string(planned.size()) + " trajectories for " +
+                             std::to_string(requests.size()) + " requests");
+  return planned;
+}
 
 std::vector<Trajectory> LocalRolloutProvider::plan(const std::vector<RolloutRequest>& requests) {
   std::vector<Trajectory> out;

@@ -171,10 +171,7 @@ void Session::begin_round() {
       reqs.push_back(req);
     }
     rec.rollouts += wave;
-    std::vector<Trajectory> planned = provider_->plan(reqs);
-    if (planned.size() != reqs.size())
-      throw std::runtime_error("rollout provider returned " + std::to_string(planned.size()) + " trajectories for " +
-                               std::to_string(reqs.size()) + " requests");
+    std::vector<Trajectory> planned = plan_all(*provider_, reqs);
     for (auto& t : planned) {  // in request order, so the session does not depend on who planned what
       auto traj = std::make_shared<Trajectory>(std::move(t));
       rec.dropped_samples += traj->dropped_samples;
@@ -370,13 +367,13 @@ EvalSettings Session::eval_settings() const {
 }
 
 EvalResult Session::evaluate_learned() {
-  last_eval_ = evaluate(*provider_, *task_, &learner_->ensemble(), eval_settings(), mix_seed(cfg_.seed, 0x4556));
+  last_eval_ = evaluate(*provider_, *task_, &learner_->ensemble(), eval_settings(), eval_seed());
   return last_eval_;
 }
 
 EvalResult Session::evaluate_oracle() {  // the same start states as evaluate_learned
   if (!have_oracle_) {
-    oracle_ = evaluate(*provider_, *task_, nullptr, eval_settings(), mix_seed(cfg_.seed, 0x4556));
+    oracle_ = evaluate(*provider_, *task_, nullptr, eval_settings(), eval_seed());
     have_oracle_ = true;
   }
   return oracle_;
@@ -398,12 +395,10 @@ SessionSummary Session::finish() {
   if (cfg_.eval_oracle && !have_oracle_) {
     // learned and oracle rollouts in one request, so that several planners share them
     const EvalSettings es = eval_settings();
-    const uint64_t eseed = mix_seed(cfg_.seed, 0x4556);
-    std::vector<RolloutRequest> reqs = evaluation_requests(&learner_->ensemble(), es, eseed);
-    const std::vector<RolloutRequest> oracle_reqs = evaluation_requests(nullptr, es, eseed);
+    std::vector<RolloutRequest> reqs = evaluation_requests(&learner_->ensemble(), es, eval_seed());
+    const std::vector<RolloutRequest> oracle_reqs = evaluation_requests(nullptr, es, eval_seed());
     reqs.insert(reqs.end(), oracle_reqs.begin(), oracle_reqs.end());
-    std::vector<Trajectory> planned = provider_->plan(reqs);
-    if (planned.size() != reqs.size()) throw std::runtime_error("rollout provider returned too few evaluation rollouts");
+    const std::vector<Trajectory> planned = plan_all(*provider_, reqs);
     const auto mid = planned.begin() + static_cast<std::ptrdiff_t>(es.rollouts);
     last_eval_ = score_evaluation(std::vector<Trajectory>(planned.begin(), mid), &learner_->ensemble(), es);
     oracle_ = score_evaluation(std::vector<Trajectory>(mid, planned.end()), nullptr, es);

@@ -28,7 +28,6 @@ std::vector<int> ActionRolloutProvider::served() const {
 std::vector<hsbc::Trajectory> ActionRolloutProvider::plan(const std::vector<hsbc::RolloutRequest>& requests) {
   using State = actionlib::SimpleClientGoalState;
   std::vector<hsbc::Trajectory> out(requests.size());
-  std::vector<bool> done(requests.size(), false);
   std::deque<int> todo;
   for (size_t i = 0; i < requests.size(); ++i) todo.push_back(static_cast<int>(i));
   size_t remaining = requests.size();
@@ -61,7 +60,6 @@ std::vector<hsbc::Trajectory> ActionRolloutProvider::plan(const std::vector<hsbc
             throw std::runtime_error("planner " + p.name + " returned a trajectory of another task or request (fingerprint " +
                                      res->trajectory.task_fingerprint + ", seed " + std::to_string(res->trajectory.seed) + ")");
           out[static_cast<size_t>(p.job)] = from_msg(res->trajectory);
-          done[static_cast<size_t>(p.job)] = true;
           --remaining;
           ++p.served;
           p.job = -1;

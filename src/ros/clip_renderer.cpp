@@ -7,7 +7,6 @@
 
 #include <hsbc_alignment/ClipList.h>
 
-#include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
@@ -23,10 +22,7 @@ bool file_exists(const std::string& p) {
 }  // namespace
 
 ClipRenderer::ClipRenderer(ros::NodeHandle nh, ros::NodeHandle pnh) : pnh_(pnh) {
-  const std::string config_dir = hsbc::default_config_dir();
-  const std::string config = param_or<std::string>(pnh, "config", config_dir + "/session.yaml");
-  const hsbc::SessionConfig cfg =
-      hsbc::load_session(config, split_overrides(param_or<std::string>(pnh, "args", ""), pnh.resolveName("args")), config_dir);
+  const hsbc::SessionConfig cfg = session_from_params(pnh);
   task_ = std::make_shared<hsbc::Task>(cfg.task);
   dt_ = task_->model()->opt.timestep * cfg.task.frame_skip;
   clip_.width = param_or<int>(pnh, "width", clip_.width);
@@ -70,8 +66,14 @@ ClipRenderer::~ClipRenderer() {
 std::string ClipRenderer::clip_path(int64_t id) const { return dir_ + "/query_" + std::to_string(id) + "." + format_; }
 
 void ClipRenderer::on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m) {
+  std::lock_guard<std::mutex> lk(mu_);
   std::map<int64_t, Job> now;
   for (const auto& q : m->queries) {
+    const auto known = pending_.find(q.id);
+    if (known != pending_.end()) {  // converted when it was first heard of
+      now.emplace(q.id, std::move(known->second));
+      continue;
+    }
     Job j;
     try {
       j.query = from_msg(q);
@@ -82,7 +84,6 @@ void ClipRenderer::on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m)
     j.posted = q.posted.toSec();
     now.emplace(q.id, std::move(j));
   }
-  std::lock_guard<std::mutex> lk(mu_);
   bool changed = false;
   for (auto it = ready_.begin(); it != ready_.end();)
     if (!now.count(it->first)) it = ready_.erase(it), changed = true;

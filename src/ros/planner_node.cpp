@@ -5,7 +5,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/rollout_provider.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
@@ -13,10 +12,7 @@
 namespace hsbc_ros {
 
 PlannerNode::PlannerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
-  const std::string config_dir = hsbc::default_config_dir();
-  const std::string config = param_or<std::string>(pnh, "config", config_dir + "/session.yaml");
-  const hsbc::SessionConfig cfg =
-      hsbc::load_session(config, split_overrides(param_or<std::string>(pnh, "args", ""), pnh.resolveName("args")), config_dir);
+  const hsbc::SessionConfig cfg = session_from_params(pnh);
   const int threads = param_or<int>(pnh, "threads", cfg.threads);
   if (threads < 1) throw std::invalid_argument("parameter " + pnh.resolveName("threads") + " must be >= 1");
   const double rate = param_or<double>(pnh, "publish_rate", 30.0);

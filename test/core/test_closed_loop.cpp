@@ -29,6 +29,15 @@ SessionConfig small(int threads, const std::string& teacher, double gamma) {
   c.seed = 3;
   return c;
 }
+// small(), and shorter still: `rounds` rounds of 60-step rollouts (at most 3 a round), 20-step evaluations
+SessionConfig few_rounds(int threads, const std::string& teacher, int rounds) {
+  SessionConfig c = small(threads, teacher, 0.2);
+  c.rounds = rounds;
+  c.task.eval_length = 20;
+  c.task.train_length = 60;
+  c.max_rollouts_per_round = 3;
+  return c;
+}
 }  // namespace
 
 TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
@@ -61,13 +70,9 @@ TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
 }
 
 TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
-  SessionConfig c = small(1, "mistake:0.2", 0.2);
-  c.rounds = 5;
+  SessionConfig c = few_rounds(1, "mistake:0.2", 5);
   c.task.random_rounds = 3;
   c.eval_oracle = false;
-  c.task.eval_length = 20;
-  c.task.train_length = 60;
-  c.max_rollouts_per_round = 3;
   Session a(c);
   c.threads = 2;
   Session b(c);
@@ -88,12 +93,8 @@ TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
 // An answerer outside the session (a person, a teacher node) answers through the stages, in any order, with
 // skips: the session is the same as run_round's with the same teacher.
 TEST(ClosedLoop, OutsideAnswerersInAnyOrderGiveTheSameSession) {
-  SessionConfig c = small(2, "stoc:5+equal:0.01", 0.2);
-  c.rounds = 4;
+  SessionConfig c = few_rounds(2, "stoc:5+equal:0.01", 4);
   c.eval_oracle = false;
-  c.task.eval_length = 20;
-  c.task.train_length = 60;
-  c.max_rollouts_per_round = 3;
   Session a(c), b(c);
   Teacher outside(c.teacher, Session::teacher_seed(c));
   for (int r = 0; r < 4; ++r) {
@@ -127,12 +128,8 @@ TEST(ClosedLoop, OutsideAnswerersInAnyOrderGiveTheSameSession) {
 
 // Replaying a session's answered batches (as replay.launch does with a recorded dataset) rebuilds its ensemble.
 TEST(ClosedLoop, ReplayingTheRecordedLabelsRebuildsTheEnsemble) {
-  SessionConfig c = small(2, "flips:2", 0.2);
-  c.rounds = 4;
+  SessionConfig c = few_rounds(2, "flips:2", 4);
   c.eval_oracle = false;
-  c.task.eval_length = 20;
-  c.task.train_length = 60;
-  c.max_rollouts_per_round = 3;
   Session live(c);
   std::vector<std::vector<LabeledQuery>> batches;
   std::vector<int> survivors;
@@ -178,12 +175,8 @@ class ElsewhereProvider : public RolloutProvider {
 // Rollouts planned elsewhere (as by planner nodes) give the same session as the session's own planner; a wave of
 // parallel_rollouts requests is sent at once and all of it is used.
 TEST(ClosedLoop, RolloutsPlannedElsewhereGiveTheSameSession) {
-  SessionConfig c = small(2, "flips:2", 0.2);
-  c.rounds = 4;
+  SessionConfig c = few_rounds(2, "flips:2", 4);
   c.task.random_rounds = 2;
-  c.task.eval_length = 20;
-  c.task.train_length = 60;
-  c.max_rollouts_per_round = 3;
   for (int wave : {1, 2}) {
     c.parallel_rollouts = wave;
     Session own(c), other(c);

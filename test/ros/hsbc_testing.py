@@ -2,7 +2,9 @@
 import os
 import time
 
-from hsbc_alignment.msg import Segment
+import rospy
+from hsbc_alignment.msg import Query, Segment
+from hsbc_alignment.srv import SubmitQueries
 
 
 def tiny_segment(seed):
@@ -12,6 +14,18 @@ def tiny_segment(seed):
     s.features = [0.5, 0.25]
     s.true_reward = [1.0, 0.0]
     return s
+
+
+def submit_tiny_queries(count, round_, disagreement, server="/preference_server"):
+    """Submits queries 0 .. count-1 (one group) of tiny segments; returns the server's response."""
+    rospy.wait_for_service(server + "/submit", timeout=30)
+    qs = []
+    for i in range(count):
+        q = Query()
+        q.id, q.round, q.group, q.disagreement = i, round_, 0, disagreement
+        q.first, q.second = tiny_segment(10 + i), tiny_segment(20 + i)
+        qs.append(q)
+    return rospy.ServiceProxy(server + "/submit", SubmitQueries)(qs, 0, 0.0)
 
 
 def answers(dataset):

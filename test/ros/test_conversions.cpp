@@ -2,6 +2,7 @@
 // (and a dataset through a bag and back) exactly, and a malformed message is refused naming the field.
 #include <gtest/gtest.h>
 
+#include "expect_trajectory.hpp"
 #include "hsbc_alignment/core/rng.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/dataset_bag.hpp"
@@ -124,14 +125,9 @@ TEST(Conversions, TrajectoriesRoundTripExactly) {
   EXPECT_EQ(m.task_fingerprint, "abc");
   EXPECT_EQ(m.qpos[3 * 2 + 1], t.qpos(1, 3)) << "step-major";
   const hsbc::Trajectory b = from_msg(m);
+  expect_same_steps(b, t);
   EXPECT_EQ(b.task, t.task);
-  EXPECT_EQ(b.seed, t.seed);
   EXPECT_EQ(b.dt, t.dt);
-  EXPECT_TRUE(b.features == t.features);
-  EXPECT_TRUE(b.qpos == t.qpos);
-  EXPECT_TRUE(b.qvel == t.qvel);
-  EXPECT_TRUE(b.actions == t.actions);
-  EXPECT_EQ(b.true_reward, t.true_reward);
   EXPECT_EQ(b.dropped_samples, 3);
   EXPECT_TRUE(b.unstable);
   hsbc_alignment::Trajectory bad = m;

@@ -14,9 +14,7 @@ import unittest
 import rospkg
 import rospy
 import rostest
-from hsbc_alignment.msg import Query
-from hsbc_alignment.srv import SubmitQueries
-from hsbc_testing import answers, tiny_segment, wait_for
+from hsbc_testing import answers, submit_tiny_queries, wait_for
 
 PKG = "hsbc_alignment"
 
@@ -31,14 +29,7 @@ class LabelQueries(unittest.TestCase):
         d = tempfile.mkdtemp(prefix="hsbc_label_")
         dataset = os.path.join(d, "preferences.log")
         server = start_server(dataset)
-        rospy.wait_for_service("/preference_server/submit", timeout=30)
-        qs = []
-        for i in range(3):
-            q = Query()
-            q.id, q.round, q.group, q.disagreement = i, 0, 0, 1.0
-            q.first, q.second = tiny_segment(10 + i), tiny_segment(20 + i)
-            qs.append(q)
-        res = rospy.ServiceProxy("/preference_server/submit", SubmitQueries)(qs, 0, 0.0)
+        res = submit_tiny_queries(3, 0, 1.0)
         self.assertTrue(res.success, res.message)
 
         script = os.path.join(rospkg.RosPack().get_path(PKG), "scripts", "label_queries.py")

@@ -11,6 +11,7 @@
 
 #include <hsbc_alignment/PlanTrajectoryAction.h>
 
+#include "expect_trajectory.hpp"
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/rollout_provider.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
@@ -37,15 +38,6 @@ struct Fixture : ::testing::Test {
     r.seed = seed;
     return r;
   }
-  static void expect_same(const hsbc::Trajectory& a, const hsbc::Trajectory& b) {
-    ASSERT_EQ(a.length(), b.length());
-    EXPECT_EQ(a.seed, b.seed);
-    EXPECT_TRUE(a.features == b.features);
-    EXPECT_TRUE(a.qpos == b.qpos);
-    EXPECT_TRUE(a.qvel == b.qvel);
-    EXPECT_TRUE(a.actions == b.actions);
-    EXPECT_EQ(a.true_reward, b.true_reward);
-  }
   hsbc::SessionConfig cfg;
   std::shared_ptr<hsbc::Task> task;
   std::unique_ptr<hsbc::MppiPlanner> local;
@@ -71,7 +63,7 @@ TEST_F(Fixture, GoalsGiveTheInProcessPlannersTrajectories) {
     ASSERT_TRUE(client->waitForResult(ros::Duration(60)));
     ASSERT_EQ(client->getState(), State::SUCCEEDED) << client->getResult()->message;
     EXPECT_EQ(client->getResult()->trajectory.task_fingerprint, fp);
-    expect_same(hsbc_ros::from_msg(client->getResult()->trajectory), local->rollout(r));
+    expect_same_steps(hsbc_ros::from_msg(client->getResult()->trajectory), local->rollout(r));
     ros::WallDuration(0.05).sleep();  // feedback travels on its own topic
     EXPECT_GT(feedback, 0);
     EXPECT_GT(last_done, 0);

@@ -10,9 +10,7 @@ import unittest
 import rospkg
 import rospy
 import rostest
-from hsbc_alignment.msg import Query
-from hsbc_alignment.srv import SubmitQueries
-from hsbc_testing import answers, tiny_segment, wait_for
+from hsbc_testing import answers, submit_tiny_queries, wait_for
 
 PKG = "hsbc_alignment"
 # the buttons' flat colours (green First, blue Second): found by which channel dominates, whatever the style's shading
@@ -57,14 +55,7 @@ def find_colour(shot, test):
 class RvizPanel(unittest.TestCase):
     def test_screenshot_and_clicks_answer(self):
         dataset = rospy.get_param("~dataset")
-        rospy.wait_for_service("/preference_server/submit", timeout=30)
-        qs = []
-        for i in range(2):
-            q = Query()
-            q.id, q.round, q.group, q.disagreement = i, 4, 0, 0.75
-            q.first, q.second = tiny_segment(10 + i), tiny_segment(20 + i)
-            qs.append(q)
-        self.assertTrue(rospy.ServiceProxy("/preference_server/submit", SubmitQueries)(qs, 0, 0.0).success)
+        self.assertTrue(submit_tiny_queries(2, 4, 0.75).success)
 
         # Xvfb picks a free display and writes its number to the pipe once it accepts clients
         rfd, wfd = os.pipe()

@@ -20,6 +20,9 @@ class RolloutProvider {
   virtual std::vector<Trajectory> plan(const std::vector<RolloutRequest>& requests) = 0;
 };
 
+/// provider.plan(requests), checked: throws std::runtime_error when it returns a different number of trajectories.
+std::vector<Trajectory> plan_all(RolloutProvider& provider, const std::vector<RolloutRequest>& requests);
+
 /// Plans the requests one after the other on an in-process MPPI planner.
 class LocalRolloutProvider : public RolloutProvider {
  public:

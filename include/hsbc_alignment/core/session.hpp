@@ -121,6 +121,7 @@ class Session {
  private:
   void write_outputs(const SessionSummary& s);
   EvalSettings eval_settings() const;
+  uint64_t eval_seed() const { return mix_seed(cfg_.seed, 0x4556); }  // learned and oracle: the same start states
   SessionConfig cfg_;
   std::shared_ptr<const Task> task_;
   std::shared_ptr<ThreadPool> pool_;

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "hsbc_alignment/config/config_loader.hpp"
+
 namespace hsbc_ros {
 
 template <class T>
@@ -37,6 +39,15 @@ inline std::vector<std::string> split_overrides(const std::string& s, const std:
     out.push_back(tok);
   }
   return out;
+}
+
+/// The session settings a node is started with: ~config (a session YAML; default: the package's
+/// config/session.yaml) with the overrides of ~args. Throws std::invalid_argument naming a bad parameter or key.
+inline hsbc::SessionConfig session_from_params(const ros::NodeHandle& pnh) {
+  const std::string config_dir = hsbc::default_config_dir();
+  const std::string config = param_or<std::string>(pnh, "config", config_dir + "/session.yaml");
+  return hsbc::load_session(config, split_overrides(param_or<std::string>(pnh, "args", ""), pnh.resolveName("args")),
+                            config_dir);
 }
 
 }  // namespace hsbc_ros
