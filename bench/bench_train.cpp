@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
        << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"])
        << (a["met"].empty() ? "" : " met=" + a["met"]) << (a["check"].empty() ? "" : " check=" + a["check"]) << "`\n\n"
        << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
-          "s/round | survivors (early / reference) |\n|---|---|---|---|---|\n";
+          "s/round | survivors (early / reference) | distinct states / stored states |\n|---|---|---|---|---|---|\n";
     std::vector<int> sizes;
     for (std::stringstream ss(a["pairs"]); ss.good();) {
       std::string item;
@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
       const auto us = fast.update(batches - 1);
       const double t_fast = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::string t_ref = "-", surv_ref = "-";
-      if (full && pairs <= 100) {
+      if (full) {
         ref.mutable_settings().early_stop = false;
         ref.add_batch(last);
         const auto t1 = std::chrono::steady_clock::now();
@@ -104,13 +104,14 @@ int main(int argc, char** argv) {
         surv_ref = std::to_string(ur.survivors);
       }
       char row[256];
-      std::snprintf(row, sizeof row, "| %d | %.3f | %d | %s | %d / %s |\n", pairs, t_fast, us.steps_run, t_ref.c_str(),
-                    us.survivors, surv_ref.c_str());
+      std::snprintf(row, sizeof row, "| %d | %.3f | %d | %s | %d / %s | %d / %d |\n", pairs, t_fast, us.steps_run,
+                    t_ref.c_str(), us.survivors, surv_ref.c_str(), static_cast<int>(fast.states().cols()),
+                    pairs * 2 * spec.segment_length);
       md << row;
       std::cout << row << std::flush;
     }
-    md << "\nThe reference trainer is timed at 10 and 100 pairs only (its cost grows with the history: at 510 pairs it "
-          "runs 500 steps over 51,000 states per member).\n";
+    md << "\nBoth trainers evaluate each distinct stored state once per pass (segments of the same trajectories "
+          "overlap); the last column gives how many there are.\n";
     std::cout << md.str();
     std::ofstream(out) << md.str();
     std::cout << "wrote " << out << "\n";

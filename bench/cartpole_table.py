@@ -95,7 +95,9 @@ def main():
     for e in errors:
         for m in methods:
             for s in a.seeds:
-                outdir = os.path.join(ROOT, "bench/out/cartpole/%s_e%d/seed%d" % (m, e, s))
+                # gamma 0.3 at 30 % is gamma matched: the same session, run once
+                same = "hsbc" if (m == "hsbc03" and e == 3) else m
+                outdir = os.path.join(ROOT, "bench/out/cartpole/%s_e%d/seed%d" % (same, e, s))
                 summary = os.path.join(outdir, "summary.json")
                 if not os.path.exists(summary) and not a.report_only:
                     print("running %s error %d%% seed %d ..." % (LABEL[m], 10 * e, s), flush=True)

@@ -25,12 +25,12 @@ hsbc:
   weight_decay: 0.001
   max_steps: 500
   early_stop: true
-  check_every: 10
+  check_every: 3
   stop_margin: 0.005
-  patience: 6
-  min_progress: 0.02
-  max_active_batches: 2
-  train_met_batches: false # true: keep met batches in the objective (closer to the reference, slower)
+  patience: 40             # checks without a new best shortfall before a member is left to the filter
+  min_progress: 0.0
+  max_active_batches: 0    # 0: every violated batch (with train_met_batches: false, e.g. 2 for the fast mode)
+  train_met_batches: true  # met batches stay in the objective, as in the reference (false: violated ones only)
   live_logit: 6
   densify_noise: 0.0001
 bt:

@@ -27,6 +27,26 @@ void pair_differences(const Eigen::Matrix<float, 1, Eigen::Dynamic>& out, int pa
   }
 }
 
+// Return differences R(seg0) - R(seg1) of every pair of a batch from per-state rewards r, where idx maps the
+// batch's columns (laid out [seg0 | seg1] per pair) to entries of r.
+void indexed_differences(int pairs, int L, const int* idx, const float* r, std::vector<float>& diff) {
+  diff.resize(pairs);
+  for (int j = 0; j < pairs; ++j) {
+    const int* a = idx + static_cast<std::ptrdiff_t>(2 * j) * L;
+    const int* b = a + L;
+    double s = 0;
+    for (int t = 0; t < L; ++t) s += static_cast<double>(r[a[t]]) - r[b[t]];
+    diff[j] = static_cast<float>(s / L);
+  }
+}
+
+// Adds w / L to dout at the states of a pair's first segment and -w / L at its second's.
+inline void add_pair_gradient(int L, const int* idx, double w, float* dout) {
+  const float per = static_cast<float>(w / L);
+  for (int t = 0; t < L; ++t) dout[idx[t]] += per;
+  for (int t = 0; t < L; ++t) dout[idx[L + t]] -= per;
+}
+
 void check_segments(const LabeledQuery& l, int input_dim) {
   const auto& a = l.query.first.features;
   const auto& b = l.query.second.features;
@@ -158,6 +178,19 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
     pb.sign.push_back(cut[j]->answer == Answer::kFirst ? 1.f : -1.f);
   }
   pb.cut = cut_threshold(s_.gamma, n);
+  // Distinct states: a column's bytes identify it (equal features give equal rewards, so merging is exact).
+  const int d = ensemble_.input_dim();
+  const Eigen::Index U = states_.cols();
+  std::vector<Eigen::Index> fresh;
+  pb.state.resize(pb.x.cols());
+  for (Eigen::Index c = 0; c < pb.x.cols(); ++c) {
+    std::string key(reinterpret_cast<const char*>(pb.x.col(c).data()), sizeof(float) * d);
+    auto it = state_id_.try_emplace(std::move(key), static_cast<int>(U + fresh.size()));
+    if (it.second) fresh.push_back(c);
+    pb.state[c] = it.first->second;
+  }
+  states_.conservativeResize(d, U + static_cast<Eigen::Index>(fresh.size()));
+  for (size_t i = 0; i < fresh.size(); ++i) states_.col(U + static_cast<Eigen::Index>(i)) = pb.x.col(fresh[i]);
   packed_.push_back(std::move(pb));
   ++batches_;
 }
@@ -165,62 +198,74 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
 // dL/dS_k of the surrogate term -log sigmoid(kappa (S_k - mu c_k)).
 double HsbcLearner::dloss_dsoft(double S, int cut) const { return -s_.kappa * (1.0 - sigmoid(s_.kappa * (S - s_.mu * cut))); }
 
-// d(loss)/d(per-state output) of one batch's surrogate term, given g = dL/dS_k and the batch's return differences.
-void HsbcLearner::surrogate_output_gradient(const PackedBatch& b, const std::vector<float>& diff, double g,
-                                           Eigen::Matrix<float, 1, Eigen::Dynamic>& dout) const {
-  const int L = b.length;
-  dout.resize(1, static_cast<Eigen::Index>(2 * b.pairs()) * L);
-  for (int j = 0; j < b.pairs(); ++j) {
-    const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
-    const float per = static_cast<float>(g * s_.beta * b.sign[j] * sj * (1.0 - sj) / L);
-    dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
-    dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
-  }
-}
-
 double HsbcLearner::train_member(int m, int& steps) {
   const int K = static_cast<int>(packed_.size());
   const int P = ensemble_.num_params();
+  const Eigen::Index U = states_.cols();
   Adam adam(P, s_.lr, s_.weight_decay);
   AlignedFloats grad(P);
   MlpWorkspace ws;
-  std::vector<float> diff;
   Eigen::Matrix<float, 1, Eigen::Dynamic> dout;
+  std::vector<std::vector<float>> diffs(K);
   float* theta = ensemble_.params(m);
   steps = 0;
+  // One forward pass over every distinct state, then every batch's return differences (ws keeps the pass).
+  auto all_differences = [&]() {
+    ensemble_.forward(m, states_, ws);
+    for (int k = 0; k < K; ++k) {
+      const PackedBatch& b = packed_[k];
+      indexed_differences(b.pairs(), b.length, b.state.data(), ws.out.data(), diffs[k]);
+    }
+  };
+  // Adds batch k's surrogate gradient (dL/dS_k = g) to dout, indexed like states_.
+  auto add_batch_gradient = [&](int k, double g) {
+    const PackedBatch& b = packed_[k];
+    for (int j = 0; j < b.pairs(); ++j) {
+      const double sj = sigmoid(s_.beta * b.sign[j] * diffs[k][j]);
+      add_pair_gradient(b.length, b.state.data() + static_cast<std::ptrdiff_t>(2 * j) * b.length,
+                        g * s_.beta * b.sign[j] * sj * (1.0 - sj), dout.data());
+    }
+  };
+  auto soft_vote = [&](int k) {
+    double S = 0;
+    for (int j = 0; j < packed_[k].pairs(); ++j) S += sigmoid(s_.beta * packed_[k].sign[j] * diffs[k][j]);
+    return S;
+  };
 
   // The reference: max_steps Adam steps of the surrogate over every stored batch.
   if (!s_.early_stop) {
     double loss = 0;
     for (int step = 0; step < s_.max_steps; ++step) {
-      std::fill(grad.begin(), grad.end(), 0.f);
+      all_differences();
+      dout.setZero(1, U);
       loss = 0;
       for (int k = 0; k < K; ++k) {
-        const PackedBatch& b = packed_[k];
-        return_differences(ensemble_, m, b, ws, diff);
-        double S = 0;
-        for (int j = 0; j < b.pairs(); ++j) S += sigmoid(s_.beta * b.sign[j] * diff[j]);
-        loss += -log_sigmoid(s_.kappa * (S - s_.mu * b.cut));
-        const double g = dloss_dsoft(S, b.cut);
-        surrogate_output_gradient(b, diff, g, dout);
-        ensemble_.backward(m, b.x, dout, ws, grad.data());
+        const double S = soft_vote(k);
+        loss += -log_sigmoid(s_.kappa * (S - s_.mu * packed_[k].cut));
+        add_batch_gradient(k, dloss_dsoft(S, packed_[k].cut));
       }
+      std::fill(grad.begin(), grad.end(), 0.f);
+      ensemble_.backward(m, states_, dout, ws, grad.data());
       adam.step(theta, grad.data());
       ++steps;
     }
     return loss;
   }
 
-  // Active-set training. A full check evaluates every stored batch; the member stops once it meets every cut with
-  // margin. Until the next check it is trained only on the batches whose cut it misses (at most
-  // max_active_batches, the most violated first), and within those only on the "live" labels, whose soft vote
-  // sigmoid(beta s dR) still has a gradient (|beta s dR| < live_logit); the other labels' soft votes are held at
-  // their values from the check. A check also runs every check_every steps and as soon as every trained batch
-  // meets its cut. A member with nothing live is saturated: more steps would not move it.
+  // Active-set training. A full check evaluates every stored batch (one pass over the distinct states); the member
+  // stops once it meets every cut with margin. Until the next check it is trained on the batches whose cut it
+  // misses (at most max_active_batches, the most violated first; 0: all), and within those only on the "live"
+  // labels, whose soft vote sigmoid(beta s dR) still has a gradient (|beta s dR| < live_logit); the other labels'
+  // soft votes are held at their values from the check. With train_met_batches, the gradient of the met batches'
+  // terms, taken at the check, is added to every step. A check also runs every check_every steps and as soon as
+  // every trained batch meets its cut. A member with nothing live is saturated: more steps would not move it.
   struct LivePair {
     int batch, pair;
   };
   std::vector<LivePair> live;
+  std::vector<int> live_idx;                // per live label, its 2L columns of xlive
+  std::vector<int> local(U, -1);            // a state's column in xlive
+  std::vector<Eigen::Index> live_states;    // xlive's columns in states_
   std::vector<double> frozen_soft(K, 0.0);  // soft votes of the batch's labels that are not live
   std::vector<int> frozen_met(K, 0);        // ... and how many of them meet the margin
   std::vector<int> short_by(K, 0);
@@ -235,11 +280,11 @@ double HsbcLearner::train_member(int m, int& steps) {
   auto check = [&]() {
     double shortfall = 0;
     loss = 0;
-    std::fill(met_grad.begin(), met_grad.end(), 0.f);
-    std::vector<std::vector<float>> diffs(K);
+    all_differences();
+    bool any_met = false;
+    if (s_.train_met_batches) dout.setZero(1, U);
     for (int k = 0; k < K; ++k) {
       const PackedBatch& b = packed_[k];
-      return_differences(ensemble_, m, b, ws, diffs[k]);
       double S = 0;
       deficits.clear();
       for (int j = 0; j < b.pairs(); ++j) {
@@ -255,12 +300,13 @@ double HsbcLearner::train_member(int m, int& steps) {
         for (int i = 0; i < short_by[k]; ++i) shortfall += deficits[i];
       }
       active[k] = short_by[k] > 0 ? 1 : 0;
-      if (s_.train_met_batches && !active[k]) {  // ws still holds this batch's forward pass
-        const double g = dloss_dsoft(S, b.cut);
-        surrogate_output_gradient(b, diffs[k], g, dout);
-        ensemble_.backward(m, b.x, dout, ws, met_grad.data());
+      if (s_.train_met_batches && !active[k]) {
+        add_batch_gradient(k, dloss_dsoft(S, b.cut));
+        any_met = true;
       }
     }
+    std::fill(met_grad.begin(), met_grad.end(), 0.f);
+    if (any_met) ensemble_.backward(m, states_, dout, ws, met_grad.data());  // ws still holds the states' pass
     if (s_.max_active_batches > 0) {
       std::vector<int> idx;
       for (int k = 0; k < K; ++k)
@@ -273,7 +319,9 @@ double HsbcLearner::train_member(int m, int& steps) {
       }
     }
     live.clear();
-    int cols = 0;
+    live_idx.clear();
+    for (Eigen::Index g : live_states) local[g] = -1;
+    live_states.clear();
     for (int k = 0; k < K; ++k) {
       frozen_soft[k] = 0;
       frozen_met[k] = 0;
@@ -283,20 +331,22 @@ double HsbcLearner::train_member(int m, int& steps) {
         const double z = s_.beta * b.sign[j] * diffs[k][j];
         if (std::abs(z) < s_.live_logit) {
           live.push_back({k, j});
-          cols += 2 * b.length;
+          const int* st = b.state.data() + static_cast<std::ptrdiff_t>(2 * j) * b.length;
+          for (int t = 0; t < 2 * b.length; ++t) {
+            if (local[st[t]] < 0) {
+              local[st[t]] = static_cast<int>(live_states.size());
+              live_states.push_back(st[t]);
+            }
+            live_idx.push_back(local[st[t]]);
+          }
         } else {
           frozen_soft[k] += sigmoid(z);
           frozen_met[k] += (b.sign[j] * diffs[k][j] > s_.stop_margin) ? 1 : 0;
         }
       }
     }
-    xlive.resize(ensemble_.input_dim(), cols);
-    int c = 0;
-    for (const auto& lp : live) {
-      const PackedBatch& b = packed_[lp.batch];
-      xlive.middleCols(c, 2 * b.length) = b.x.middleCols(static_cast<Eigen::Index>(2 * lp.pair) * b.length, 2 * b.length);
-      c += 2 * b.length;
-    }
+    xlive.resize(ensemble_.input_dim(), static_cast<Eigen::Index>(live_states.size()));
+    for (size_t c = 0; c < live_states.size(); ++c) xlive.col(static_cast<Eigen::Index>(c)) = states_.col(live_states[c]);
     return shortfall;
   };
 
@@ -319,17 +369,18 @@ double HsbcLearner::train_member(int m, int& steps) {
         return loss;  // no progress toward the cuts for `patience` checks: the filter will decide
       }
     }
-    // one forward pass over every live label of every trained batch
+    // one forward pass over the distinct states of every live label
     ensemble_.forward(m, xlive, ws);
     const int nl = static_cast<int>(live.size());
     ldiff.resize(nl);
     for (int k = 0; k < K; ++k) S[k] = frozen_soft[k], met[k] = frozen_met[k];
-    int c = 0;
+    std::vector<float> one;
+    size_t off = 0;
     for (int i = 0; i < nl; ++i) {
       const PackedBatch& b = packed_[live[i].batch];
-      const int L = b.length;
-      ldiff[i] = (ws.out.segment(c, L).sum() - ws.out.segment(c + L, L).sum()) / static_cast<float>(L);
-      c += 2 * L;
+      indexed_differences(1, b.length, live_idx.data() + off, ws.out.data(), one);
+      off += 2 * static_cast<size_t>(b.length);
+      ldiff[i] = one[0];
       const float sd = b.sign[live[i].pair] * ldiff[i];
       S[live[i].batch] += sigmoid(s_.beta * sd);
       met[live[i].batch] += sd > s_.stop_margin ? 1 : 0;
@@ -341,17 +392,16 @@ double HsbcLearner::train_member(int m, int& steps) {
       need_check = true;                   // (right after a check, float noise between the two passes can
       continue;                            // put a label on the margin: then just take the step)
     }
-    dout.resize(1, xlive.cols());
-    c = 0;
+    dout.setZero(1, xlive.cols());
+    off = 0;
     for (int i = 0; i < nl; ++i) {
       const PackedBatch& b = packed_[live[i].batch];
-      const int k = live[i].batch, L = b.length;
-      const double g = dloss_dsoft(S[k], b.cut);
-      const double sj = sigmoid(s_.beta * b.sign[live[i].pair] * ldiff[i]);
-      const float per = static_cast<float>(g * s_.beta * b.sign[live[i].pair] * sj * (1.0 - sj) / L);
-      dout.segment(c, L).setConstant(per);
-      dout.segment(c + L, L).setConstant(-per);
-      c += 2 * L;
+      const int k = live[i].batch;
+      const float sgn = b.sign[live[i].pair];
+      const double sj = sigmoid(s_.beta * sgn * ldiff[i]);
+      add_pair_gradient(b.length, live_idx.data() + off, dloss_dsoft(S[k], b.cut) * s_.beta * sgn * sj * (1.0 - sj),
+                        dout.data());
+      off += 2 * static_cast<size_t>(b.length);
     }
     std::copy(met_grad.begin(), met_grad.end(), grad.begin());
     ensemble_.backward(m, xlive, dout, ws, grad.data());
@@ -385,13 +435,20 @@ UpdateStats HsbcLearner::train(int round) {
 std::vector<char> HsbcLearner::survivors() const {
   const int M = ensemble_.members();
   std::vector<char> alive(M, 1);
+  if (packed_.empty()) return alive;
   pool_->parallel_for(M, [&](int m, int) {
     MlpWorkspace ws;
-    for (const auto& b : packed_)
-      if (hard_votes(ensemble_, m, b, ws) < b.cut) {
+    std::vector<float> diff;
+    ensemble_.forward(m, states_, ws);
+    for (const auto& b : packed_) {
+      indexed_differences(b.pairs(), b.length, b.state.data(), ws.out.data(), diff);
+      int v = 0;
+      for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] > 0) ? 1 : 0;  // a tie never agrees
+      if (v < b.cut) {
         alive[m] = 0;
         break;
       }
+    }
   });
   return alive;
 }

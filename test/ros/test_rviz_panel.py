@@ -25,9 +25,16 @@ def blueish(r, g, b):
 SCREEN = (1280, 800)
 
 
-def screenshot(display):
-    """The screen as (width, height, rgb bytes), through xwd and ImageMagick."""
-    xwd = subprocess.run(["xwd", "-root", "-silent", "-display", display], check=True, capture_output=True).stdout
+def screenshot(display, tries=20):
+    """The screen as (width, height, rgb bytes), through xwd and ImageMagick. xwd can fail while a client is
+    mapping its windows (seen under load): it is asked again, up to `tries` times."""
+    for attempt in range(tries):
+        r = subprocess.run(["xwd", "-root", "-silent", "-display", display], capture_output=True)
+        if r.returncode == 0:
+            break
+        assert attempt + 1 < tries, "xwd failed %d times: %s" % (tries, r.stderr.decode(errors="replace"))
+        time.sleep(0.5)
+    xwd = r.stdout
     rgb = subprocess.run(["convert", "xwd:-", "-depth", "8", "rgb:-"], input=xwd, check=True, capture_output=True).stdout
     w, h = SCREEN
     assert len(rgb) == w * h * 3, "a screenshot of %d bytes" % len(rgb)

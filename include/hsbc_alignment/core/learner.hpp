@@ -2,6 +2,7 @@
 // Reward learners over an ensemble: HSBC (batch cuts with a conservative vote) and the Bradley-Terry baseline.
 #include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "hsbc_alignment/core/reward_ensemble.hpp"
@@ -21,24 +22,25 @@ struct HsbcSettings {
   double weight_decay = 1e-3;
   int max_steps = 500;          // Adam steps per round (the reference always runs all of them)
   /// Active-set training: every check_every steps a member is re-evaluated on every stored batch; it stops once
-  /// it meets every cut with margin, and until the next check it is trained only on the batches whose cut it
-  /// does not meet with margin (a met cut's surrogate term only pushes toward also agreeing with the labels the
-  /// vote allows to be false). false: the reference's max_steps full-history steps.
+  /// it meets every cut with margin. Until the next check its steps train the batches whose cut it does not meet
+  /// with margin, plus (train_met_batches) the gradient of the met batches' terms taken at the check.
+  /// false: the reference's max_steps full-history steps.
   bool early_stop = true;
-  int check_every = 10;
+  int check_every = 3;
   double stop_margin = 0.005;   // a label counts as met only when s*(R0-R1) >= stop_margin (segment-mean units)
-  /// A member that does not cut its shortfall (the summed distance to the margin of the labels it still needs per
-  /// violated cut) by min_progress, relatively, over `patience` checks is left to the filter (patience 0: never).
-  int patience = 6;
-  double min_progress = 0.02;
-  int max_active_batches = 2;   // at most this many violated batches per step, the most violated first (0: all)
-  /// true ("faithful" mode): the met batches' surrogate terms stay in the objective, as in the reference: their
-  /// gradient, computed at every check, is added to every step until the next check (use with check_every 3,
-  /// patience 20). false (default, fast): only violated batches are trained.
-  bool train_met_batches = false;
-  double live_logit = 6.0;
-  /// labels whose gradient weight |dL/dS_k| sigmoid'(beta s dR) is below min_weight times the largest are held
-  double min_weight = 0.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
+  /// A member whose shortfall (the summed distance to the margin of the labels it still needs per violated cut)
+  /// has not fallen below its best by more than min_progress, relatively, for `patience` checks is left to the
+  /// filter (patience 0: never give up before max_steps).
+  int patience = 40;
+  double min_progress = 0.0;
+  int max_active_batches = 0;   // at most this many violated batches per step, the most violated first (0: all)
+  /// true (default): the met batches' surrogate terms stay in the objective, as in the reference; their gradient,
+  /// computed at every check over the distinct states, is added to every step until the next check. Sessions need
+  /// it: trained on violated batches only, members break met cuts and the survivors die out within ~10 rounds.
+  /// false: only violated batches are trained (faster per round; e.g. with max_active_batches 2, check_every 10,
+  /// patience 6, min_progress 0.02, the trainer of earlier versions).
+  bool train_met_batches = true;
+  double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
   double densify_noise = 1e-4;
   void validate() const;
 };
@@ -85,6 +87,8 @@ class PreferenceLearner {
 /// One stored batch, laid out for batched forward passes: columns [seg0 of pair 0 | seg1 of pair 0 | ...].
 struct PackedBatch {
   MatrixXf x;                   // d x (2 n L)
+  /// The same columns as indices into the learner's table of distinct states (HsbcLearner::states()).
+  std::vector<int> state;
   std::vector<float> sign;      // s_j = +1 when the first segment is preferred, -1 otherwise
   int length = 0;               // L
   int cut = 0;                  // c_k = floor((1 - gamma) n)
@@ -116,19 +120,23 @@ class HsbcLearner : public PreferenceLearner {
   /// Members meeting every stored cut.
   std::vector<char> survivors() const;
   const std::vector<PackedBatch>& packed() const { return packed_; }
+  /// Every distinct stored state (d x U). Segments overlap (pairs are cut from a few trajectories, each paired
+  /// with the 20 buffered ones), so a state appears in several batches; training and the filter evaluate each
+  /// distinct state once per pass and sum segment returns from those rewards (exact: equal features, equal reward).
+  const MatrixXf& states() const { return states_; }
   const HsbcSettings& settings() const { return s_; }
   HsbcSettings& mutable_settings() { return s_; }
 
  private:
   double train_member(int m, int& steps);
   double dloss_dsoft(double S, int cut) const;
-  void surrogate_output_gradient(const PackedBatch& b, const std::vector<float>& diff, double g,
-                                 Eigen::Matrix<float, 1, Eigen::Dynamic>& dout) const;
   HsbcSettings s_;
   uint64_t seed_;
   std::shared_ptr<ThreadPool> pool_;
   RewardEnsemble ensemble_;
   std::vector<PackedBatch> packed_;
+  MatrixXf states_;                                 // d x U distinct states
+  std::unordered_map<std::string, int> state_id_;   // a state's bytes -> its column in states_
 };
 
 class BtLearner : public PreferenceLearner {
