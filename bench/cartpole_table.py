@@ -45,11 +45,11 @@ def seeds_arg(s):
     return out
 
 
-def session_args(method, e, seed, outdir, threads):
+def session_args(method, e, seed, outdir, threads, extra=()):
     gamma = {"hsbc": e / 10.0, "hsbc03": 0.3, "bt": 0.2}[method]
     return [EXE, "--config", os.path.join(ROOT, "config/session.yaml"), "task=cartpole",
             "method=" + ("bt" if method == "bt" else "hsbc"), "teacher=flips:%d" % e, "gamma=%g" % gamma,
-            "seed=%d" % seed, "rounds=%d" % (31 if e == 0 else 51), "threads=%d" % threads, "output_dir=" + outdir]
+            "seed=%d" % seed, "rounds=%d" % (31 if e == 0 else 51), "threads=%d" % threads, "output_dir=" + outdir] + list(extra)
 
 
 def machine():
@@ -82,6 +82,10 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", default=os.path.join(ROOT, "bench/results/cartpole_table.md"))
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--sessions", default=os.path.join(ROOT, "bench/out/cartpole"),
+                    help="where sessions are kept (and reused)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a session override for every session, e.g. --set hsbc.train_met_batches=true")
     a = ap.parse_args()
     errors = [int(x) // 10 for x in a.errors.split(",")]
     methods = a.methods.split(",")
@@ -97,14 +101,14 @@ def main():
             for s in a.seeds:
                 # gamma 0.3 at 30 % is gamma matched: the same session, run once
                 same = "hsbc" if (m == "hsbc03" and e == 3) else m
-                outdir = os.path.join(ROOT, "bench/out/cartpole/%s_e%d/seed%d" % (same, e, s))
+                outdir = os.path.join(a.sessions, "%s_e%d/seed%d" % (same, e, s))
                 summary = os.path.join(outdir, "summary.json")
                 if not os.path.exists(summary) and not a.report_only:
                     print("running %s error %d%% seed %d ..." % (LABEL[m], 10 * e, s), flush=True)
                     t0 = time.time()
                     os.makedirs(outdir, exist_ok=True)
                     with open(os.path.join(outdir, "session.log"), "w") as log:
-                        rc = subprocess.call(session_args(m, e, s, outdir, a.threads), stdout=log, stderr=subprocess.STDOUT)
+                        rc = subprocess.call(session_args(m, e, s, outdir, a.threads, a.set), stdout=log, stderr=subprocess.STDOUT)
                     if rc != 0:
                         sys.exit("cartpole_table: session failed (rc %d), see %s/session.log" % (rc, outdir))
                     print("  done in %.0f s" % (time.time() - t0), flush=True)
@@ -116,8 +120,8 @@ def main():
              "commit %s, %s, %s" % (commit(), time.strftime("%Y-%m-%d", time.gmtime()), machine()), "",
              "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); 31 rounds at 0 %%, 51 otherwise; "
              "final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps, ground-truth return. "
-             "Command: `bench/cartpole_table.py --errors %s --methods %s --seeds %s`." %
-             (a.errors, a.methods, ",".join(map(str, a.seeds))), "",
+             "Command: `bench/cartpole_table.py --errors %s --methods %s --seeds %s%s`." %
+             (a.errors, a.methods, ",".join(map(str, a.seeds)), "".join(" --set " + x for x in a.set)), "",
              "| error | method | seeds | return (mean ± std) | oracle | fraction of oracle | paper | pearson | wall per session |",
              "|---|---|---|---|---|---|---|---|---|"]
     for e in errors:

@@ -35,10 +35,12 @@ struct HsbcSettings {
   double min_progress = 0.0;
   int max_active_batches = 0;   // at most this many violated batches per step, the most violated first (0: all)
   /// true (default): the met batches' surrogate terms stay in the objective, as in the reference; their gradient,
-  /// computed at every check over the distinct states, is added to every step until the next check. Sessions need
-  /// it: trained on violated batches only, members break met cuts and the survivors die out within ~10 rounds.
-  /// false: only violated batches are trained (faster per round; e.g. with max_active_batches 2, check_every 10,
-  /// patience 6, min_progress 0.02, the trainer of earlier versions).
+  /// computed at every check over the distinct states, is added to every step until the next check. It keeps the
+  /// survivors through a session (trained on violated batches only, members break met cuts and the survivors die
+  /// out within ~10 rounds): better with a vote of slack (gamma 0.3 at 20 % false labels: 0.91 of the oracle against
+  /// 0.77), worse with none (gamma matched), and slower per round; see the README.
+  /// false: only violated batches are trained (with max_active_batches 2, check_every 10, patience 6,
+  /// min_progress 0.02: the trainer of earlier versions).
   bool train_met_batches = true;
   double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
   double densify_noise = 1e-4;
