@@ -42,7 +42,7 @@ SessionConfig few_rounds(int threads, const std::string& teacher, int rounds) {
 
 TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
   // The reference settings (M = 16, K = 256, H = 20), 20 % false labels with gamma 0.2, 30 rounds instead of 51,
-  // a cheaper evaluation planner (K = 256, H = 20): about two minutes here.
+  // a cheaper evaluation planner (K = 256, H = 20): about four minutes here.
   const std::string dir = HSBC_TEST_CONFIG_DIR;
   SessionConfig c = load_session(dir + "/session.yaml", {}, dir);
   c.output_dir.clear();
