@@ -40,6 +40,13 @@ void indexed_differences(int pairs, int L, const int* idx, const float* r, std::
   }
 }
 
+// The hard vote V_k from a batch's return differences: labels with s*(R0-R1) > margin (a tie never agrees).
+int votes_for(const PackedBatch& b, const std::vector<float>& diff, double margin) {
+  int v = 0;
+  for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] > margin) ? 1 : 0;
+  return v;
+}
+
 // Adds w / L to dout at the states of a pair's first segment and -w / L at its second's.
 inline void add_pair_gradient(int L, const int* idx, double w, float* dout) {
   const float per = static_cast<float>(w / L);
@@ -117,9 +124,7 @@ void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, Ml
 int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin) {
   std::vector<float> diff;
   return_differences(e, m, b, ws, diff);
-  int v = 0;
-  for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] > margin) ? 1 : 0;  // a tie never agrees
-  return v;
+  return votes_for(b, diff, margin);
 }
 
 bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng) {
@@ -355,7 +360,7 @@ double HsbcLearner::train_member(int m, int& steps) {
   bool need_check = true;
   std::vector<double> S(K);
   std::vector<int> met(K);
-  std::vector<float> ldiff;
+  std::vector<float> ldiff, one;
   while (steps < s_.max_steps) {
     if (need_check || since_check >= s_.check_every) {
       const double shortfall = check();
@@ -374,7 +379,6 @@ double HsbcLearner::train_member(int m, int& steps) {
     const int nl = static_cast<int>(live.size());
     ldiff.resize(nl);
     for (int k = 0; k < K; ++k) S[k] = frozen_soft[k], met[k] = frozen_met[k];
-    std::vector<float> one;
     size_t off = 0;
     for (int i = 0; i < nl; ++i) {
       const PackedBatch& b = packed_[live[i].batch];
@@ -442,9 +446,7 @@ std::vector<char> HsbcLearner::survivors() const {
     ensemble_.forward(m, states_, ws);
     for (const auto& b : packed_) {
       indexed_differences(b.pairs(), b.length, b.state.data(), ws.out.data(), diff);
-      int v = 0;
-      for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] > 0) ? 1 : 0;  // a tie never agrees
-      if (v < b.cut) {
+      if (votes_for(b, diff, 0.0) < b.cut) {
         alive[m] = 0;
         break;
       }
