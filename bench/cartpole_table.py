@@ -16,6 +16,7 @@ The table (mean +- std over seeds, oracle, fraction of oracle, wall time per ses
 bench/results/cartpole_table.md, with the commit and the machine.
 """
 import argparse
+import concurrent.futures
 import json
 import os
 import platform
@@ -79,7 +80,10 @@ def main():
     ap.add_argument("--errors", default="0,10,20,30", help="error rates in %% (multiples of 10)")
     ap.add_argument("--methods", default="hsbc,hsbc03,bt")
     ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("1-5"))
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=2, help="threads per session")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="sessions run at once (results do not depend on it: a seed gives the same session whatever "
+                         "the threads; wall times do)")
     ap.add_argument("--out", default=os.path.join(ROOT, "bench/results/cartpole_table.md"))
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--sessions", default=os.path.join(ROOT, "bench/out/cartpole"),
@@ -95,34 +99,54 @@ def main():
     if not a.report_only and not os.access(EXE, os.X_OK):
         sys.exit("cartpole_table: %s not built; run scripts/setup.sh first" % EXE)
 
-    results = {}
+    if a.jobs < 1:
+        sys.exit("cartpole_table: --jobs must be >= 1")
+    todo = []
     for e in errors:
         for m in methods:
             for s in a.seeds:
                 # gamma 0.3 at 30 % is gamma matched: the same session, run once
                 same = "hsbc" if (m == "hsbc03" and e == 3) else m
                 outdir = os.path.join(a.sessions, "%s_e%d/seed%d" % (same, e, s))
-                summary = os.path.join(outdir, "summary.json")
-                if not os.path.exists(summary) and not a.report_only:
-                    print("running %s error %d%% seed %d ..." % (LABEL[m], 10 * e, s), flush=True)
-                    t0 = time.time()
-                    os.makedirs(outdir, exist_ok=True)
-                    with open(os.path.join(outdir, "session.log"), "w") as log:
-                        rc = subprocess.call(session_args(m, e, s, outdir, a.threads, a.set), stdout=log, stderr=subprocess.STDOUT)
-                    if rc != 0:
-                        sys.exit("cartpole_table: session failed (rc %d), see %s/session.log" % (rc, outdir))
-                    print("  done in %.0f s" % (time.time() - t0), flush=True)
-                if os.path.exists(summary):
-                    with open(summary) as f:
-                        results.setdefault((m, e), []).append(json.load(f))
+                todo.append((m, e, s, outdir))
+
+    def run(item):
+        m, e, s, outdir = item
+        print("running %s error %d%% seed %d ..." % (LABEL[m], 10 * e, s), flush=True)
+        t0 = time.time()
+        os.makedirs(outdir, exist_ok=True)
+        with open(os.path.join(outdir, "session.log"), "w") as log:
+            rc = subprocess.call(session_args(m, e, s, outdir, a.threads, a.set), stdout=log, stderr=subprocess.STDOUT)
+        print("  %s error %d%% seed %d: %s in %.0f s" % (LABEL[m], 10 * e, s, "done" if rc == 0 else "FAILED (rc %d)" % rc,
+                                                       time.time() - t0), flush=True)
+        return rc, outdir
+
+    if not a.report_only:
+        pending, seen = [], set()
+        for item in todo:
+            if not os.path.exists(os.path.join(item[3], "summary.json")) and item[3] not in seen:
+                seen.add(item[3])
+                pending.append(item)
+        with concurrent.futures.ThreadPoolExecutor(max_workers=a.jobs) as ex:
+            for rc, outdir in ex.map(run, pending):
+                if rc != 0:
+                    sys.exit("cartpole_table: session failed (rc %d), see %s/session.log" % (rc, outdir))
+
+    results = {}
+    for m, e, s, outdir in todo:
+        summary = os.path.join(outdir, "summary.json")
+        if os.path.exists(summary):
+            with open(summary) as f:
+                results.setdefault((m, e), []).append(json.load(f))
 
     lines = ["# Cartpole table (the paper's Table 1 protocol) on this machine", "",
              "commit %s, %s, %s" % (commit(), time.strftime("%Y-%m-%d", time.gmtime()), machine()), "",
              "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); 31 rounds at 0 %%, 51 otherwise; "
              "final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps, ground-truth return. "
-             "Command: `bench/cartpole_table.py --errors %s --methods %s --seeds %s%s`." %
+             "Command: `bench/cartpole_table.py --errors %s --methods %s --seeds %s%s`. Wall times are per session, "
+             "with the threads it used; sessions run two at a time on 2 cores take about twice as long as alone." %
              (a.errors, a.methods, ",".join(map(str, a.seeds)), "".join(" --set " + x for x in a.set)), "",
-             "| error | method | seeds | return (mean ± std) | oracle | fraction of oracle | paper | pearson | wall per session |",
+             "| error | method | seeds | return (mean ± std) | oracle | fraction of oracle | paper | pearson | wall per session (threads) |",
              "|---|---|---|---|---|---|---|---|---|"]
     for e in errors:
         for m in methods:
@@ -132,15 +156,16 @@ def main():
             ret = [r["learned_return"] for r in rs]
             orc = [r["oracle_return"] for r in rs]
             wall = [r["wall_seconds"] for r in rs]
+            thr = sorted(set(r.get("threads", 0) for r in rs))
             pear = [r["pearson"] for r in rs if r["pearson"] is not None]
             mean = statistics.mean(ret)
             std = statistics.stdev(ret) if len(ret) > 1 else 0.0
             om = statistics.mean(orc)
             paper = PAPER.get(("bt" if m == "bt" else "hsbc", e)) if m != "hsbc03" else None
             paper_s = "%.1f (%.2f)" % (paper, paper / PAPER_ORACLE) if paper else "-"
-            lines.append("| %d %% | %s | %d | %.1f ± %.1f | %.1f | %.3f | %s | %s | %.0f s |" % (
+            lines.append("| %d %% | %s | %d | %.1f ± %.1f | %.1f | %.3f | %s | %s | %.0f s (%s) |" % (
                 10 * e, LABEL[m], len(rs), mean, std, om, mean / om, paper_s,
-                "%.2f" % statistics.mean(pear) if pear else "-", statistics.mean(wall)))
+                "%.2f" % statistics.mean(pear) if pear else "-", statistics.mean(wall), "/".join(map(str, thr))))
     text = "\n".join(lines) + "\n"
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
     with open(a.out, "w") as f:
