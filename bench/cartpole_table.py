@@ -4,6 +4,8 @@
 Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batch of 10), methods
   hsbc      HSBC with gamma matched to the error (gamma = E / 10, as the paper did)
   hsbc03    HSBC with gamma fixed at 0.3 whatever the error
+  hsbcref   HSBC with the reference code's vote threshold N - E - 1 (gamma = (E + 1) / 10): one vote more than
+            gamma matched allows, which is how the paper's table was produced (spec, "Our decisions" 1)
   bt        the Bradley-Terry ensemble ("PEBBLE")
 5 seeds each; 31 rounds at 0 %, 51 otherwise. Each session writes bench/out/cartpole/<method>_e<E>/seed<s>/;
 finished sessions are reused, so the script can be stopped and resumed, or run a subset of rows:
@@ -32,7 +34,8 @@ PAPER = {  # mean over 5 seeds, from the spec
     ("bt", 0): 143.3, ("bt", 1): 101.4, ("bt", 2): 52.3, ("bt", 3): 42.8,
 }
 PAPER_ORACLE = 148.6
-LABEL = {"hsbc": "HSBC, gamma matched", "hsbc03": "HSBC, gamma 0.3", "bt": "BT (PEBBLE)"}
+LABEL = {"hsbc": "HSBC, gamma matched", "hsbc03": "HSBC, gamma 0.3", "hsbcref": "HSBC, reference threshold (gamma (E+1)/10)",
+         "bt": "BT (PEBBLE)"}
 
 
 def seeds_arg(s):
@@ -47,7 +50,7 @@ def seeds_arg(s):
 
 
 def session_args(method, e, seed, outdir, threads, extra=()):
-    gamma = {"hsbc": e / 10.0, "hsbc03": 0.3, "bt": 0.2}[method]
+    gamma = {"hsbc": e / 10.0, "hsbc03": 0.3, "hsbcref": (e + 1) / 10.0, "bt": 0.2}[method]
     return [EXE, "--config", os.path.join(ROOT, "config/session.yaml"), "task=cartpole",
             "method=" + ("bt" if method == "bt" else "hsbc"), "teacher=flips:%d" % e, "gamma=%g" % gamma,
             "seed=%d" % seed, "rounds=%d" % (31 if e == 0 else 51), "threads=%d" % threads, "output_dir=" + outdir] + list(extra)
@@ -95,7 +98,7 @@ def main():
     methods = a.methods.split(",")
     for m in methods:
         if m not in LABEL:
-            sys.exit("cartpole_table: unknown method '%s' (hsbc, hsbc03, bt)" % m)
+            sys.exit("cartpole_table: unknown method '%s' (hsbc, hsbc03, hsbcref, bt)" % m)
     if not a.report_only and not os.access(EXE, os.X_OK):
         sys.exit("cartpole_table: %s not built; run scripts/setup.sh first" % EXE)
 
@@ -105,8 +108,8 @@ def main():
     for e in errors:
         for m in methods:
             for s in a.seeds:
-                # gamma 0.3 at 30 % is gamma matched: the same session, run once
-                same = "hsbc" if (m == "hsbc03" and e == 3) else m
+                # the same settings, run once: gamma 0.3 at 30 % is gamma matched, at 20 % the reference threshold
+                same = "hsbc" if (m == "hsbc03" and e == 3) else "hsbc03" if (m == "hsbcref" and e == 2) else m
                 outdir = os.path.join(a.sessions, "%s_e%d/seed%d" % (same, e, s))
                 todo.append((m, e, s, outdir))
 
@@ -161,7 +164,7 @@ def main():
             mean = statistics.mean(ret)
             std = statistics.stdev(ret) if len(ret) > 1 else 0.0
             om = statistics.mean(orc)
-            paper = PAPER.get(("bt" if m == "bt" else "hsbc", e)) if m != "hsbc03" else None
+            paper = PAPER.get(("bt" if m == "bt" else "hsbc", e)) if m in ("hsbc", "hsbcref", "bt") else None
             paper_s = "%.1f (%.2f)" % (paper, paper / PAPER_ORACLE) if paper else "-"
             lines.append("| %d %% | %s | %d | %.1f ± %.1f | %.1f | %.3f | %s | %s | %.0f s (%s) |" % (
                 10 * e, LABEL[m], len(rs), mean, std, om, mean / om, paper_s,

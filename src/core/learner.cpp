@@ -127,6 +127,25 @@ int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspac
   return votes_for(b, diff, margin);
 }
 
+double HsbcLearner::label_agreement() const {
+  if (packed_.empty()) return 1.0;
+  MlpWorkspace ws;
+  std::vector<float> r(static_cast<size_t>(states_.cols()));
+  ensemble_.forward_mean(states_, ws, r.data());
+  int agree = 0, total = 0;
+  for (const auto& b : packed_) {
+    for (int j = 0; j < b.pairs(); ++j) {
+      const int* st = b.state.data() + static_cast<std::ptrdiff_t>(2 * j) * b.length;
+      double r0 = 0, r1 = 0;
+      for (int t = 0; t < b.length; ++t) r0 += r[st[t]];
+      for (int t = 0; t < b.length; ++t) r1 += r[st[b.length + t]];
+      agree += ((r0 > r1) == (b.sign[j] > 0)) ? 1 : 0;
+      ++total;
+    }
+  }
+  return static_cast<double>(agree) / total;
+}
+
 bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng) {
   const int M = e.members();
   std::vector<int> alive;

@@ -140,6 +140,10 @@ TEST(Training, DistinctStateTableIsExact) {
     seen.insert(std::vector<float>(l.states().col(u).data(), l.states().col(u).data() + l.states().rows()));
   EXPECT_EQ(static_cast<Eigen::Index>(seen.size()), l.states().cols());
   l.update(0);  // train a little so the members differ
+  // the label agreement from the table is the one from every stored segment
+  EXPECT_DOUBLE_EQ(l.label_agreement(), l.PreferenceLearner::label_agreement());
+  EXPECT_GT(l.label_agreement(), 0.0);
+  EXPECT_LT(l.label_agreement(), 1.0);
   MlpWorkspace ws;
   const auto alive = l.survivors();
   for (int m = 0; m < 4; ++m) {

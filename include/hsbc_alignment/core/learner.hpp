@@ -77,7 +77,8 @@ class PreferenceLearner {
   virtual RewardEnsemble& mutable_ensemble() = 0;
   virtual std::string method() const = 0;
   /// Fraction of the non-tie labels so far whose preferred segment has the higher ensemble-mean return.
-  double label_agreement() const;
+  /// (This generic version scores every stored segment; HSBC scores its table of distinct states once.)
+  virtual double label_agreement() const;
   const std::vector<LabeledQuery>& labels() const { return labels_; }
   int batches() const { return batches_; }
 
@@ -116,6 +117,8 @@ class HsbcLearner : public PreferenceLearner {
   const RewardEnsemble& ensemble() const override { return ensemble_; }
   RewardEnsemble& mutable_ensemble() override { return ensemble_; }
   std::string method() const override { return "hsbc"; }
+  /// Same value as the generic version, from one ensemble-mean pass over the distinct stored states.
+  double label_agreement() const override;
 
   /// Surrogate training only (no filtering): exposed for tests comparing the early-stopping trainer to the full one.
   UpdateStats train(int round);
