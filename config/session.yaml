@@ -1,9 +1,11 @@
-# The default session of hsbc_session (the README's main job): cartpole, HSBC with gamma 0.2, a teacher that
-# flips exactly 2 of every 10 labels (20 % false labels), the spec's reference settings.
+# The default session of hsbc_session (the README's main job): cartpole, HSBC with gamma 0.3, a teacher that
+# flips exactly 2 of every 10 labels (20 % false labels), the spec's reference settings. gamma 0.3 leaves the true
+# reward one vote of slack per batch of 10 (gamma 0.2, "matched", leaves none): 0.91 of the oracle against 0.77 over
+# 5 seeds, and faster (see the README's benchmarks). Rule: gamma at least one vote above the expected error rate.
 task: cartpole            # a name under config/tasks/ or a path to a task YAML
 method: hsbc              # hsbc | bt
 teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp
-gamma: 0.2
+gamma: 0.3               # a member may disagree with N - floor((1 - gamma) N) labels of each batch
 seed: 1
 rounds: 51
 threads: 2

@@ -2,7 +2,7 @@
 <!-- A learning session: the learner (HSBC or the BT baseline), `planners` planner nodes (MuJoCo + MPPI; 0: the
      learner plans in its own process), the preference server (the session's preference dataset) and, unless teacher
      is "none", the synthetic teacher.
-     Defaults: cartpole, HSBC with gamma 0.2, a teacher flipping exactly 2 of every 10 labels (20 % false), headless.
+     Defaults: cartpole, HSBC with gamma 0.3 (one vote of slack for 20 % false labels), a teacher flipping exactly 2 of every 10 labels (20 % false), headless.
      With teacher:=none the queries wait for a person: see scripts/ and `rosservice call /preference_server/answer`.
      The launch ends when the learner ends (required). -->
 <launch>
@@ -11,7 +11,7 @@
   <arg name="teacher" default="flips:2"/>
   <arg name="teacher_delay" default="0"/>
   <arg name="teacher_limit" default="0"/>  <!-- the teacher answers only the first this many queries (0: all) -->
-  <arg name="gamma" default="0.2"/>
+  <arg name="gamma" default="0.3"/>
   <arg name="seed" default="1"/>
   <arg name="rounds" default="51"/>
   <arg name="threads" default="2"/>

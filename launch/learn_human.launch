@@ -5,12 +5,12 @@
        roslaunch hsbc_alignment learn_human.launch session_dir:=/tmp/h1
        rosrun hsbc_alignment label_queries.py, in another terminal, with the option "name" (who answers) and
        "open" (show the clips; see the README for the exact command line)
-     or the rviz panel. Defaults: cartpole, HSBC with gamma 0.2, 50 simulated (oracle) labels, then people, 10 rounds
+     or the rviz panel. Defaults: cartpole, HSBC with gamma 0.3, 50 simulated (oracle) labels, then people, 10 rounds
      (the paper's "50 simulated + 50 human labels"). -->
 <launch>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc"/>
-  <arg name="gamma" default="0.2"/>
+  <arg name="gamma" default="0.3"/>
   <arg name="seed" default="1"/>
   <arg name="rounds" default="10"/>
   <arg name="simulated_labels" default="50"/>  <!-- 0: people from the first query -->

@@ -8,7 +8,7 @@
   <arg name="dataset"/>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc"/>
-  <arg name="gamma" default="0.2"/>
+  <arg name="gamma" default="0.3"/>
   <arg name="seed" default="1"/>
   <arg name="threads" default="2"/>
   <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_replay)"/>

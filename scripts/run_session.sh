@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The main job: set everything up, then a complete learning session over the ROS nodes with the synthetic teacher
-# (roslaunch hsbc_alignment learn.launch: cartpole, HSBC with gamma 0.2, 20 % false labels, 51 rounds + the final
+# (roslaunch hsbc_alignment learn.launch: cartpole, HSBC with gamma 0.3, 20 % false labels, 51 rounds + the final
 # evaluation, headless). The session directory defaults to sessions/<UTC time>/ (git-ignored).
 #   scripts/run_session.sh [name:=value ...] [key=value ...]
 # name:=value are launch arguments (task, method, teacher, gamma, seed, rounds, threads, session_dir, ttl, ...);
 # key=value are further session overrides of config/session.yaml (hsbc_session's syntax), e.g.
-#   scripts/run_session.sh teacher:=flips:3 gamma:=0.3 seed:=4
+#   scripts/run_session.sh teacher:=flips:3 gamma:=0.4 seed:=4
 #   scripts/run_session.sh method:=bt hsbc.max_steps=200
 # Without ROS: .catkin_ws/devel/lib/hsbc_alignment/hsbc_session --config config/session.yaml key=value ...
 set -eo pipefail

@@ -6,6 +6,7 @@
 #include "hsbc_alignment/core/session.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 using namespace hsbc;
 
@@ -41,8 +42,8 @@ SessionConfig few_rounds(int threads, const std::string& teacher, int rounds) {
 }  // namespace
 
 TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
-  // The reference settings (M = 16, K = 256, H = 20), 20 % false labels with gamma 0.2, 30 rounds instead of 51,
-  // a cheaper evaluation planner (K = 256, H = 20): about four minutes here.
+  // The default session (M = 16, K = 256, H = 20, 20 % false labels, gamma 0.3), 30 rounds instead of 51, a
+  // cheaper evaluation planner (K = 256, H = 20): about four minutes here.
   const std::string dir = HSBC_TEST_CONFIG_DIR;
   SessionConfig c = load_session(dir + "/session.yaml", {}, dir);
   c.output_dir.clear();
@@ -65,6 +66,8 @@ TEST(ClosedLoop, LearnedRewardBeatsTheRandomPolicy) {
     r.seed = 1000 + i;
     random_return += p.rollout(r).true_return() / 3;
   }
+  std::printf("closed loop: learned return %.1f, random policy %.1f (%.1fx), pearson %.2f\n", sum.learned_return,
+              random_return, sum.learned_return / random_return, sum.pearson);
   EXPECT_GT(sum.learned_return, 4 * random_return) << "random " << random_return;
   EXPECT_GT(sum.pearson, 0.5);
 }

@@ -53,7 +53,7 @@ TEST(Config, DefaultSessionLoads) {
   EXPECT_EQ(c.method, "hsbc");
   EXPECT_EQ(c.members, 16);
   EXPECT_EQ(c.batch_size, 10);
-  EXPECT_DOUBLE_EQ(c.gamma, 0.2);
+  EXPECT_DOUBLE_EQ(c.gamma, 0.3);
   EXPECT_EQ(c.task.train_mppi.samples, 256);
   EXPECT_EQ(c.task.eval_mppi.horizon, 25);
   EXPECT_DOUBLE_EQ(c.task.beta, 10.0);

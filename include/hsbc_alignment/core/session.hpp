@@ -24,7 +24,7 @@ struct SessionConfig {
   TaskSpec task;
   std::string method = "hsbc";        // hsbc | bt
   std::string teacher = "flips:2";
-  double gamma = 0.2;
+  double gamma = 0.3;
   uint64_t seed = 1;
   int rounds = 51;
   int threads = 2;
