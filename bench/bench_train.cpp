@@ -2,7 +2,7 @@
 // random-policy cartpole segments, labelled by flips:2), with early stopping and with the reference's 500
 // full-history steps.
 //   hsbc_bench_train [task=cartpole] [threads=2] [full=1] [out=bench/results/train_<task>.md]
-//   (patience=, max_active=, met=, check=, min_progress=, triage= override the trainer's settings)
+//   (patience=, max_active=, met=, check=, min_progress= override the trainer's settings)
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -18,8 +18,8 @@
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", "cartpole"}, {"threads", "2"}, {"full", "1"}, {"out", ""},
-                                       {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"triage", ""}, {"pairs", "10,100,510"}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [triage=STEPS] [pairs=10,100,510] [out=FILE]")) return 2;
+                                       {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"}};
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [out=FILE]")) return 2;
   try {
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
     auto task = std::make_shared<const hsbc::Task>(spec);
@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
        << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"])
        << (a["met"].empty() ? "" : " met=" + a["met"]) << (a["check"].empty() ? "" : " check=" + a["check"])
        << (a["min_progress"].empty() ? "" : " min_progress=" + a["min_progress"])
-       << (a["triage"].empty() ? "" : " triage=" + a["triage"]) << "`\n\n"
+       << "`\n\n"
        << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
           "s/round | survivors (early / reference) | distinct states / stored states |\n|---|---|---|---|---|---|\n";
     std::vector<int> sizes;
@@ -84,7 +84,6 @@ int main(int argc, char** argv) {
       if (!a["met"].empty()) hs.train_met_batches = a["met"] == "1";
       if (!a["check"].empty()) hs.check_every = std::stoi(a["check"]);
       if (!a["min_progress"].empty()) hs.min_progress = std::stod(a["min_progress"]);
-      if (!a["triage"].empty()) hs.triage_steps = std::stoi(a["triage"]);
       hsbc::HsbcLearner fast(task->feature_dim(), hs, 11, pool);
       const int batches = pairs / 10;
       for (int b = 0; b < batches - 1; ++b) {
