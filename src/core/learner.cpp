@@ -133,15 +133,11 @@ double HsbcLearner::label_agreement() const {
   std::vector<float> r(static_cast<size_t>(states_.cols()));
   ensemble_.forward_mean(states_, ws, r.data());
   int agree = 0, total = 0;
+  std::vector<float> diff;
   for (const auto& b : packed_) {
-    for (int j = 0; j < b.pairs(); ++j) {
-      const int* st = b.state.data() + static_cast<std::ptrdiff_t>(2 * j) * b.length;
-      double r0 = 0, r1 = 0;
-      for (int t = 0; t < b.length; ++t) r0 += r[st[t]];
-      for (int t = 0; t < b.length; ++t) r1 += r[st[b.length + t]];
-      agree += ((r0 > r1) == (b.sign[j] > 0)) ? 1 : 0;
-      ++total;
-    }
+    indexed_differences(b.pairs(), b.length, b.state.data(), r.data(), diff);
+    for (int j = 0; j < b.pairs(); ++j) agree += ((diff[j] > 0) == (b.sign[j] > 0)) ? 1 : 0;  // a tie: "second"
+    total += b.pairs();
   }
   return static_cast<double>(agree) / total;
 }
