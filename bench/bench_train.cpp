@@ -1,8 +1,14 @@
-// Training benchmark: HSBC training time per round at 10, 100 and 510 stored pairs (batches of 10 from
-// random-policy cartpole segments, labelled by flips:2), with early stopping and with the reference's 500
-// full-history steps.
-//   hsbc_bench_train [task=cartpole] [threads=2] [full=1] [out=bench/results/train_<task>.md]
-//   (patience=, max_active=, met=, check=, min_progress= override the trainer's settings)
+// Training benchmark: HSBC training time per round at 10, 100 and 510 stored pairs, with early stopping and with
+// the reference's 500 full-history steps from the same ensemble state.
+//   history=session (default): the session of config= (default config/session.yaml: cartpole, gamma 0.3, flips:2)
+//     runs round by round; the measured round's update is the one the session times (t_train in rounds.csv).
+//   history=random: batches of 10 random-policy segment pairs labelled by flips:2, gamma 0.2 (the first version
+//     of this benchmark; its pairs come from far fewer distinct states than a session's).
+//   hsbc_bench_train [history=session|random] [config=FILE] [seed=1] [gamma=G] [task=cartpole] [threads=2]
+//                    [full=1] [out=bench/results/train_<task>.md]
+//   (patience=, max_active=, met=, check=, min_progress= override the trainer's settings; history=session also
+//   takes variant=check:6,patience:20,... : a second trainer timed from the same ensemble on the same batch)
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -14,13 +20,154 @@
 #include "hsbc_alignment/core/learner.hpp"
 #include "hsbc_alignment/core/mppi.hpp"
 #include "hsbc_alignment/core/query.hpp"
+#include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/core/teacher.hpp"
 
+namespace {
+
+std::vector<int> parse_sizes(const std::string& list) {
+  std::vector<int> sizes;
+  for (std::stringstream ss(list); ss.good();) {
+    std::string item;
+    std::getline(ss, item, ',');
+    sizes.push_back(std::stoi(item));
+  }
+  return sizes;
+}
+
+std::string trainer_overrides(std::map<std::string, std::string>& a) {
+  std::string s;
+  for (const char* k : {"patience", "max_active", "met", "check", "min_progress"})
+    if (!a[k].empty()) s += std::string(" ") + k + "=" + a[k];
+  return s;
+}
+
+// variant=key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps) applied to a
+// copy of the ensemble before each measured update, timed on the same batch: a same-state comparison.
+void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
+  for (std::stringstream ss(list); ss.good();) {
+    std::string item;
+    std::getline(ss, item, ',');
+    if (item.empty()) continue;
+    const auto c = item.find(':');
+    if (c == std::string::npos) throw std::invalid_argument("variant: '" + item + "' is not key:value");
+    const std::string k = item.substr(0, c), v = item.substr(c + 1);
+    if (k == "patience") hs.patience = std::stoi(v);
+    else if (k == "check") hs.check_every = std::stoi(v);
+    else if (k == "min_progress") hs.min_progress = std::stod(v);
+    else if (k == "max_active") hs.max_active_batches = std::stoi(v);
+    else if (k == "met") hs.train_met_batches = v == "1";
+    else if (k == "max_steps") hs.max_steps = std::stoi(v);
+    else throw std::invalid_argument("variant: unknown trainer key '" + k + "'");
+  }
+  hs.validate();
+}
+
+// The measured rounds inside a real session: the history (trajectories from MPPI on the learned reward, the
+// disagreement queries, the teacher's labels) is the one a user's session has.
+int session_history(std::map<std::string, std::string>& a) {
+  const std::string config = a["config"].empty() ? hsbc::default_config_dir() + "/session.yaml" : a["config"];
+  std::vector<int> sizes = parse_sizes(a["pairs"]);
+  std::sort(sizes.begin(), sizes.end());
+  std::vector<std::string> ov{"seed=" + a["seed"], "threads=" + a["threads"], "output_dir=", "eval_every=0"};
+  if (!a["task"].empty()) ov.push_back("task=" + a["task"]);
+  if (!a["gamma"].empty()) ov.push_back("gamma=" + a["gamma"]);
+  const std::map<std::string, std::string> keys{{"patience", "hsbc.patience"}, {"max_active", "hsbc.max_active_batches"},
+                                                {"met", "hsbc.train_met_batches"}, {"check", "hsbc.check_every"},
+                                                {"min_progress", "hsbc.min_progress"}};
+  for (const auto& [k, key] : keys)
+    if (!a[k].empty()) ov.push_back(key + "=" + (k == "met" ? (a[k] == "1" ? "true" : "false") : a[k]));
+  hsbc::SessionConfig probe = hsbc::load_session(config, ov, hsbc::default_config_dir());
+  if (probe.method != "hsbc") throw std::invalid_argument("config: method must be hsbc for this benchmark");
+  for (int p : sizes)
+    if (p < probe.batch_size || p % probe.batch_size != 0)
+      throw std::invalid_argument("pairs: " + std::to_string(p) + " is not a positive multiple of batch_size " +
+                                  std::to_string(probe.batch_size));
+  ov.push_back("rounds=" + std::to_string(std::max(probe.rounds, sizes.back() / probe.batch_size)));
+  const hsbc::SessionConfig cfg = hsbc::load_session(config, ov, hsbc::default_config_dir());
+  const bool full = a["full"] == "1";
+  const std::string out = a["out"].empty() ? "bench/results/train_" + cfg.task.name + ".md" : a["out"];
+  hsbc::Session session(cfg);
+  std::ostringstream md;
+  md << "# Training benchmark: " << cfg.task.name << "\n\n"
+     << "commit " << hsbc_bench::commit() << ", " << hsbc_bench::today() << ", " << hsbc_bench::machine() << "\n\n"
+     << "Inside a session: " << (a["config"].empty() ? std::string("config/session.yaml") : config) << " (method hsbc, teacher " << cfg.teacher << ", gamma " << cfg.gamma
+     << ", M=" << cfg.members << ", N=" << cfg.batch_size << ", seed " << cfg.seed << "), " << cfg.threads
+     << " threads. The session runs round by round; the measured round's update (training, filter, densify) is "
+        "timed as the session times it (t_train in rounds.csv); the reference (500 full-history steps per member) "
+        "starts from the ensemble the session had before that update. command: `hsbc_bench_train history=session"
+     << (a["config"].empty() ? "" : " config=" + a["config"]) << " seed=" << a["seed"]
+     << (a["gamma"].empty() ? "" : " gamma=" + a["gamma"]) << " task=" << cfg.task.name << " threads=" << cfg.threads
+     << " full=" << (full ? 1 : 0) << trainer_overrides(a) << (a["variant"].empty() ? "" : " variant=" + a["variant"])
+     << "`\n\n"
+     << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
+        "s/round | survivors (early / reference) | distinct states / stored states |\n|---|---|---|---|---|---|\n";
+  std::cout << md.str() << std::flush;
+  std::string variant_rows;
+  for (int pairs : sizes) {
+    const int round = pairs / cfg.batch_size - 1;  // the round whose batch brings the store to `pairs`
+    while (session.rounds_done() < round) session.run_round();
+    const auto* before = dynamic_cast<const hsbc::HsbcLearner*>(&session.learner());
+    if (!before) throw std::logic_error("the session's learner is not HSBC");
+    hsbc::HsbcLearner ref = *before, alt = *before;
+    const hsbc::RoundRecord rec = session.run_round();
+    const auto& now = dynamic_cast<const hsbc::HsbcLearner&>(session.learner());
+    const auto& labels = now.labels();
+    const std::vector<hsbc::LabeledQuery> batch(labels.end() - (labels.size() - ref.labels().size()), labels.end());
+    std::string t_ref = "-", surv_ref = "-";
+    if (full) {
+      ref.mutable_settings().early_stop = false;
+      ref.add_batch(batch);
+      const auto t1 = std::chrono::steady_clock::now();
+      const auto ur = ref.update(round);
+      char b[32];
+      std::snprintf(b, sizeof b, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+      t_ref = b;
+      surv_ref = std::to_string(ur.survivors);
+    }
+    if (!a["variant"].empty()) {
+      apply_variant(a["variant"], alt.mutable_settings());
+      alt.add_batch(batch);
+      const auto t2 = std::chrono::steady_clock::now();
+      const auto uv = alt.update(round);
+      char vr[160];
+      std::snprintf(vr, sizeof vr, "| %d | %.3f | %d | %d |\n", rec.total_labels,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count(), uv.steps_run, uv.survivors);
+      variant_rows += vr;
+      std::cout << "variant " << a["variant"] << ": " << vr << std::flush;
+    }
+    char row[256];
+    std::snprintf(row, sizeof row, "| %d | %.3f | %d | %s | %d / %s | %d / %d |\n", rec.total_labels, rec.t_train,
+                  rec.train_steps, t_ref.c_str(), rec.survivors, surv_ref.c_str(), static_cast<int>(now.states().cols()),
+                  rec.total_labels * 2 * cfg.task.segment_length);
+    md << row;
+    std::cout << row << std::flush;
+  }
+  md << "\nBoth trainers evaluate each distinct stored state once per pass (segments of the same trajectories "
+        "overlap); the last column gives how many there are. One session's history: a trainer change alters the "
+        "history up to the measured round, so compare trainers on several seeds, or on whole sessions.\n";
+  if (!variant_rows.empty())
+    md << "\nFrom the same ensemble and batch, the trainer with `" << a["variant"]
+       << "`:\n\n| stored pairs | s/round | Adam steps (all members) | survivors |\n|---|---|---|---|\n" << variant_rows;
+  std::ofstream(out) << md.str();
+  std::cout << "wrote " << out << "\n";
+  return 0;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  std::map<std::string, std::string> a{{"task", "cartpole"}, {"threads", "2"}, {"full", "1"}, {"out", ""},
-                                       {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [out=FILE]")) return 2;
+  std::map<std::string, std::string> a{{"task", ""}, {"threads", "2"}, {"full", "1"}, {"out", ""},
+                                       {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"},
+                                       {"history", "session"}, {"config", ""}, {"seed", "1"}, {"gamma", ""}, {"variant", ""}};
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [out=FILE]")) return 2;
+  if (a["history"] != "session" && a["history"] != "random") {
+    std::cerr << "hsbc_bench_train: history must be session or random, not '" << a["history"] << "'\n";
+    return 2;
+  }
   try {
+    if (a["history"] == "session") return session_history(a);
+    if (a["task"].empty()) a["task"] = "cartpole";
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
     auto task = std::make_shared<const hsbc::Task>(spec);
     const int threads = std::stoi(a["threads"]);
@@ -59,23 +206,19 @@ int main(int argc, char** argv) {
     std::ostringstream md;
     md << "# Training benchmark: " << spec.name << "\n\n"
        << "commit " << hsbc_bench::commit() << ", " << hsbc_bench::today() << ", " << hsbc_bench::machine() << "\n\n"
-       << "HSBC M=16, gamma=0.2, batches of 10 labelled by flips:2, " << threads
+       << "Random-policy history: HSBC M=16, gamma=" << (a["gamma"].empty() ? "0.2" : a["gamma"])
+       << ", batches of 10 random-policy segment pairs labelled by flips:2, " << threads
        << " threads; the ensemble is trained round by round up to the measured round, whose update (training, "
-          "filter, densify) is timed; the reference starts from the same state. command: `hsbc_bench_train task="
+          "filter, densify) is timed; the reference starts from the same state. command: `hsbc_bench_train history=random"
+       << (a["gamma"].empty() ? "" : " gamma=" + a["gamma"]) << " task="
        << spec.name << " threads=" << threads << " full=" << (full ? 1 : 0)
        << (a["patience"].empty() ? "" : " patience=" + a["patience"])
        << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"])
        << (a["met"].empty() ? "" : " met=" + a["met"]) << (a["check"].empty() ? "" : " check=" + a["check"])
-       << (a["min_progress"].empty() ? "" : " min_progress=" + a["min_progress"])
-       << "`\n\n"
+       << (a["min_progress"].empty() ? "" : " min_progress=" + a["min_progress"]) << "`\n\n"
        << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
           "s/round | survivors (early / reference) | distinct states / stored states |\n|---|---|---|---|---|---|\n";
-    std::vector<int> sizes;
-    for (std::stringstream ss(a["pairs"]); ss.good();) {
-      std::string item;
-      std::getline(ss, item, ',');
-      sizes.push_back(std::stoi(item));
-    }
+    const std::vector<int> sizes = parse_sizes(a["pairs"]);
     for (int pairs : sizes) {
       hsbc::HsbcSettings hs;
       hs.beta = spec.beta;
@@ -84,6 +227,7 @@ int main(int argc, char** argv) {
       if (!a["met"].empty()) hs.train_met_batches = a["met"] == "1";
       if (!a["check"].empty()) hs.check_every = std::stoi(a["check"]);
       if (!a["min_progress"].empty()) hs.min_progress = std::stod(a["min_progress"]);
+      if (!a["gamma"].empty()) hs.gamma = std::stod(a["gamma"]);
       hsbc::HsbcLearner fast(task->feature_dim(), hs, 11, pool);
       const int batches = pairs / 10;
       for (int b = 0; b < batches - 1; ++b) {

@@ -242,6 +242,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   r.get("max_rollouts_per_round", c.max_rollouts_per_round);
   r.get("parallel_rollouts", c.parallel_rollouts);
   r.get("buffer_resample", c.buffer_resample);
+  r.get("new_pairs_first", c.new_pairs_first);
   r.get("eval_every", c.eval_every);
   r.get("eval_rollouts", c.eval_rollouts);
   r.get("eval_oracle", c.eval_oracle);

@@ -76,7 +76,9 @@ std::vector<Query> QueryGenerator::resample_buffer(int n, const RewardEnsemble& 
     pairs.emplace_back(make_segment(ta, static_cast<int>(rng.below(ta.length() - L + 1)), L),
                        make_segment(tb, static_cast<int>(rng.below(tb.length() - L + 1)), L));
   }
-  return score(pairs, e);
+  std::vector<Query> out = score(pairs, e);
+  for (auto& q : out) q.buffer_pair = true;
+  return out;
 }
 
 std::vector<Query> QueryGenerator::add_trajectory(std::shared_ptr<const Trajectory> traj, const RewardEnsemble& e,

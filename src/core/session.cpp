@@ -156,7 +156,8 @@ void Session::begin_round() {
   std::vector<Query> others;
   const auto t_roll = Clock::now();
   double t_query = 0;
-  while (static_cast<int>(candidates.size()) < N && rec.rollouts < cfg_.max_rollouts_per_round) {
+  std::vector<Query> resampled;  // passing buffer-vs-buffer pairs
+  while (static_cast<int>(candidates.size() + resampled.size()) < N && rec.rollouts < cfg_.max_rollouts_per_round) {
     const int wave = std::min(cfg_.parallel_rollouts, cfg_.max_rollouts_per_round - rec.rollouts);
     std::vector<RolloutRequest> reqs;
     for (int w = 0; w < wave; ++w) {
@@ -181,9 +182,11 @@ void Session::begin_round() {
       }
       const auto tq = Clock::now();
       auto scored = qgen_->add_trajectory(traj, learner_->ensemble(), rng_);
-      if (cfg_.buffer_resample > 0 && static_cast<int>(candidates.size()) < N) {
-        auto extra = qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_);
-        for (auto& q : extra) scored.push_back(std::move(q));
+      if (!cfg_.new_pairs_first) {  // buffer-vs-buffer pairs drawn while short before this rollout, shuffled in
+        if (cfg_.buffer_resample > 0 && static_cast<int>(candidates.size()) < N) {
+          auto extra = qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_);
+          for (auto& q : extra) scored.push_back(std::move(q));
+        }
       }
       for (auto& q : scored) {
         if (q.disagreement > ts.eta)
@@ -191,13 +194,26 @@ void Session::begin_round() {
         else
           others.push_back(std::move(q));
       }
+      if (cfg_.new_pairs_first && cfg_.buffer_resample > 0 &&
+          static_cast<int>(candidates.size() + resampled.size()) < N) {  // drawn only while the new pairs fall short
+        for (auto& q : qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_)) {
+          if (q.disagreement > ts.eta)
+            resampled.push_back(std::move(q));
+          else
+            others.push_back(std::move(q));
+        }
+      }
       t_query += seconds_since(tq);
     }
   }
   rec.t_rollout = seconds_since(t_roll) - t_query;
   const auto tq = Clock::now();
-  rec.candidates = static_cast<int>(candidates.size());
+  rec.candidates = static_cast<int>(candidates.size() + resampled.size());
   rng_.shuffle(candidates);
+  if (cfg_.new_pairs_first) {  // the new-vs-buffer pairs are asked first
+    rng_.shuffle(resampled);
+    for (auto& q : resampled) candidates.push_back(std::move(q));
+  }
   if (static_cast<int>(candidates.size()) < N) {  // not enough disagreement: take the most-disagreed of the rest
     std::stable_sort(others.begin(), others.end(),
                      [](const Query& a, const Query& b) { return a.disagreement > b.disagreement; });

@@ -129,6 +129,48 @@ TEST(ClosedLoop, OutsideAnswerersInAnyOrderGiveTheSameSession) {
   EXPECT_EQ(a.learner().ensemble().all_params(), b.learner().ensemble().all_params());
 }
 
+// new_pairs_first: the passing new-vs-buffer pairs are asked before any passing buffer-vs-buffer pair
+// (buffer_resample), which only fill the batch; without it the two kinds are shuffled together.
+TEST(ClosedLoop, NewPairsFirstAsksNewVsBufferPairsBeforeTheBufferPairs) {
+  int out_of_order[2] = {0, 0}, buffer_asked[2] = {0, 0}, new_asked[2] = {0, 0};
+  for (int first = 0; first < 2; ++first) {
+    SessionConfig c = few_rounds(2, "flips:2", 6);
+    c.eval_oracle = false;
+    c.buffer_resample = 20;
+    c.new_pairs_first = first == 1;
+    Session s(c);
+    Teacher teacher(c.teacher, Session::teacher_seed(c));
+    for (int r = 0; r < c.rounds; ++r) {
+      s.begin_round();
+      bool seen_buffer_pair = false;
+      while (!s.batch_complete()) {
+        const auto ask = s.next_queries();
+        ASSERT_FALSE(ask.empty());
+        for (const Query& q : ask) {
+          if (q.disagreement <= c.task.eta) continue;  // a fallback pair (too few passed): asked last, either kind
+          if (q.buffer_pair) {
+            seen_buffer_pair = true;
+            ++buffer_asked[first];
+          } else {
+            ++new_asked[first];
+            if (seen_buffer_pair) ++out_of_order[first];
+          }
+        }
+        const auto ans = teacher.answer(ask);
+        for (size_t i = 0; i < ask.size(); ++i) ASSERT_TRUE(s.give_answer(ask[i].id, ans[i], "t"));
+      }
+      s.end_round();
+    }
+  }
+  std::printf("new_pairs_first: buffer pairs asked %d, new %d; shuffled: buffer %d, new %d, new after buffer %d\n",
+              buffer_asked[1], new_asked[1], buffer_asked[0], new_asked[0], out_of_order[0]);
+  EXPECT_EQ(out_of_order[1], 0) << "with new_pairs_first no new-vs-buffer pair is asked after a buffer pair";
+  EXPECT_GT(buffer_asked[1], 0) << "buffer pairs should have filled some batches";
+  EXPECT_GT(new_asked[1], 0);
+  EXPECT_GT(out_of_order[0], 0) << "shuffled together, some new pairs come after buffer pairs";
+  EXPECT_GT(buffer_asked[0], 0);
+}
+
 // Replaying a session's answered batches (as replay.launch does with a recorded dataset) rebuilds its ensemble.
 TEST(ClosedLoop, ReplayingTheRecordedLabelsRebuildsTheEnsemble) {
   SessionConfig c = few_rounds(2, "flips:2", 4);

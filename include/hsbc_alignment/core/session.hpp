@@ -38,6 +38,8 @@ struct SessionConfig {
                                       // a wave of P plans in about the time of one rollout. 1: the reference.
   int buffer_resample = 40;           // extra pairs drawn among buffered trajectories after each rollout while
                                       // short of candidates (0: the reference's new-vs-buffer pairs only)
+  bool new_pairs_first = false;       // ask the passing new-vs-buffer pairs first and fill the batch with the
+                                      // passing buffer-vs-buffer ones (false: all passing pairs shuffled together)
   int eval_every = 0;                 // evaluate every k rounds (0: only after the last round)
   int eval_rollouts = 1;
   bool eval_oracle = true;

@@ -46,6 +46,7 @@ struct Query {
   int round = 0;
   double disagreement = 0.0;
   Segment first, second;
+  bool buffer_pair = false;  // drawn between two buffered trajectories (buffer_resample), not new-vs-buffer
 };
 
 /// A query and its answer, as stored in the preference dataset.
