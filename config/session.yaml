@@ -17,6 +17,8 @@ max_rollouts_per_round: 12
 parallel_rollouts: 1      # rollouts planned at once per wave (e.g. one per planner node); 1: the reference
 buffer_resample: 40       # extra buffer-vs-buffer pairs per rollout while short of candidates (0: reference)
 new_pairs_first: false    # true: ask the passing new-vs-buffer pairs first, buffer pairs only fill the batch
+                          # (with buffer_resample 200: ~1 rollout a round, 168-264 s, 0.85 of the oracle over 5
+                          # seeds against 0.91; see the README's limitations)
 eval_every: 0             # 0: evaluate after the last round only
 eval_rollouts: 1
 eval_oracle: true
