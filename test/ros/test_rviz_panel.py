@@ -4,6 +4,7 @@ panel; a click on "First better" and one on "Second better", found on the screen
 FIRST and SECOND answers, marked with the panel's answerer, to the preference server's dataset."""
 import os
 import subprocess
+import tempfile
 import time
 import unittest
 
@@ -59,6 +60,15 @@ def find_colour(shot, test):
     return xs[len(xs) // 2], ys[len(ys) // 2]
 
 
+def stop(proc):
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 class RvizPanel(unittest.TestCase):
     def test_screenshot_and_clicks_answer(self):
         dataset = rospy.get_param("~dataset")
@@ -76,12 +86,28 @@ class RvizPanel(unittest.TestCase):
         env = dict(os.environ, DISPLAY=display, USER="rviz_tester")
         config = os.path.join(rospkg.RosPack().get_path(PKG), "rviz", "human.rviz")
         rviz = None
+        log = tempfile.NamedTemporaryFile(prefix="rviz_panel_", suffix=".log", delete=False)
         try:
-            rviz = subprocess.Popen(["rosrun", "rviz", "rviz", "-d", config], env=env,
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            # the panel shows the first query: its green button is there once rviz has drawn
-            first = wait_for(lambda: find_colour(screenshot(display), greenish), 90)
-            self.assertIsNotNone(first, "no 'First better' button on the screen")
+            # the panel shows the first query: its green button is there once rviz has drawn. rviz under Xvfb has
+            # once come up without drawing within 90 s (in a full test run): it is then started a second time, and
+            # a failure reports how rviz ended and the end of its output.
+            first, tries = None, []
+            for attempt in range(2):
+                rviz = subprocess.Popen(["rosrun", "rviz", "rviz", "-d", config], env=env, stdout=log,
+                                        stderr=subprocess.STDOUT)
+                first = wait_for(lambda: find_colour(screenshot(display), greenish), 90)
+                if first is not None:
+                    break
+                tries.append("attempt %d: rviz %s" % (attempt + 1, "still running" if rviz.poll() is None
+                                                     else "exited with %s" % rviz.returncode))
+                stop(rviz)
+                rviz = None
+            if first is None:
+                log.flush()
+                with open(log.name, errors="replace") as f:
+                    tail = f.read()[-2000:]
+            self.assertIsNotNone(first, "no 'First better' button on the screen (%s); rviz's output ends:\n%s" %
+                                 ("; ".join(tries), tail if first is None else ""))
             time.sleep(1.0)
             shot = screenshot(display)
             w, h, px = shot
@@ -106,13 +132,11 @@ class RvizPanel(unittest.TestCase):
             self.assertEqual(len(answers(dataset)), 2)
         finally:
             if rviz is not None:
-                rviz.terminate()
-                try:
-                    rviz.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    rviz.kill()
+                stop(rviz)
             xvfb.terminate()
             xvfb.wait(timeout=20)
+            log.close()
+            os.unlink(log.name)
 
 
 if __name__ == "__main__":
