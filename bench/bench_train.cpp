@@ -35,15 +35,28 @@ std::vector<int> parse_sizes(const std::string& list) {
   return sizes;
 }
 
+const char* const kTrainerKeys[] = {"patience", "max_active", "met", "check", "min_progress"};
+
+// The trainer arguments given on the command line, as they are spelled there (" patience=20 check=6").
 std::string trainer_overrides(std::map<std::string, std::string>& a) {
   std::string s;
-  for (const char* k : {"patience", "max_active", "met", "check", "min_progress"})
+  for (const char* k : kTrainerKeys)
     if (!a[k].empty()) s += std::string(" ") + k + "=" + a[k];
   return s;
 }
 
-// variant=key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps) applied to a
-// copy of the ensemble before each measured update, timed on the same batch: a same-state comparison.
+// The same arguments as a variant list ("patience:20,check:6"), for apply_variant().
+std::string trainer_list(std::map<std::string, std::string>& a) {
+  std::string s;
+  for (const char* k : kTrainerKeys)
+    if (!a[k].empty()) s += std::string(s.empty() ? "" : ",") + k + ":" + a[k];
+  return s;
+}
+
+// key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps). The one place the
+// benchmark's trainer arguments are applied: the command line's patience= ... (through trainer_list()) and
+// variant= (applied to a copy of the learner before each measured update, timed on the same batch: a same-state
+// comparison).
 void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
   for (std::stringstream ss(list); ss.good();) {
     std::string item;
@@ -72,11 +85,6 @@ int session_history(std::map<std::string, std::string>& a) {
   std::vector<std::string> ov{"seed=" + a["seed"], "threads=" + a["threads"], "output_dir=", "eval_every=0"};
   if (!a["task"].empty()) ov.push_back("task=" + a["task"]);
   if (!a["gamma"].empty()) ov.push_back("gamma=" + a["gamma"]);
-  const std::map<std::string, std::string> keys{{"patience", "hsbc.patience"}, {"max_active", "hsbc.max_active_batches"},
-                                                {"met", "hsbc.train_met_batches"}, {"check", "hsbc.check_every"},
-                                                {"min_progress", "hsbc.min_progress"}};
-  for (const auto& [k, key] : keys)
-    if (!a[k].empty()) ov.push_back(key + "=" + (k == "met" ? (a[k] == "1" ? "true" : "false") : a[k]));
   hsbc::SessionConfig probe = hsbc::load_session(config, ov, hsbc::default_config_dir());
   if (probe.method != "hsbc") throw std::invalid_argument("config: method must be hsbc for this benchmark");
   for (int p : sizes)
@@ -84,7 +92,8 @@ int session_history(std::map<std::string, std::string>& a) {
       throw std::invalid_argument("pairs: " + std::to_string(p) + " is not a positive multiple of batch_size " +
                                   std::to_string(probe.batch_size));
   ov.push_back("rounds=" + std::to_string(std::max(probe.rounds, sizes.back() / probe.batch_size)));
-  const hsbc::SessionConfig cfg = hsbc::load_session(config, ov, hsbc::default_config_dir());
+  hsbc::SessionConfig cfg = hsbc::load_session(config, ov, hsbc::default_config_dir());
+  apply_variant(trainer_list(a), cfg.hsbc);
   const bool full = a["full"] == "1";
   const std::string out = a["out"].empty() ? "bench/results/train_" + cfg.task.name + ".md" : a["out"];
   hsbc::Session session(cfg);
@@ -212,22 +221,15 @@ int main(int argc, char** argv) {
           "filter, densify) is timed; the reference starts from the same state. command: `hsbc_bench_train history=random"
        << (a["gamma"].empty() ? "" : " gamma=" + a["gamma"]) << " task="
        << spec.name << " threads=" << threads << " full=" << (full ? 1 : 0)
-       << (a["patience"].empty() ? "" : " patience=" + a["patience"])
-       << (a["max_active"].empty() ? "" : " max_active=" + a["max_active"])
-       << (a["met"].empty() ? "" : " met=" + a["met"]) << (a["check"].empty() ? "" : " check=" + a["check"])
-       << (a["min_progress"].empty() ? "" : " min_progress=" + a["min_progress"]) << "`\n\n"
+       << trainer_overrides(a) << "`\n\n"
        << "| stored pairs | early-stopping trainer: s/round | Adam steps (all members) | reference 500 full steps: "
           "s/round | survivors (early / reference) | distinct states / stored states |\n|---|---|---|---|---|---|\n";
     const std::vector<int> sizes = parse_sizes(a["pairs"]);
     for (int pairs : sizes) {
       hsbc::HsbcSettings hs;
       hs.beta = spec.beta;
-      if (!a["patience"].empty()) hs.patience = std::stoi(a["patience"]);
-      if (!a["max_active"].empty()) hs.max_active_batches = std::stoi(a["max_active"]);
-      if (!a["met"].empty()) hs.train_met_batches = a["met"] == "1";
-      if (!a["check"].empty()) hs.check_every = std::stoi(a["check"]);
-      if (!a["min_progress"].empty()) hs.min_progress = std::stod(a["min_progress"]);
       if (!a["gamma"].empty()) hs.gamma = std::stod(a["gamma"]);
+      apply_variant(trainer_list(a), hs);
       hsbc::HsbcLearner fast(task->feature_dim(), hs, 11, pool);
       const int batches = pairs / 10;
       for (int b = 0; b < batches - 1; ++b) {

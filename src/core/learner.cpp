@@ -292,6 +292,7 @@ double HsbcLearner::train_member(int m, int& steps) {
   std::vector<char> active(K, 0);
   std::vector<float> deficits;
   AlignedFloats met_grad(P);  // gradient of the met batches' terms at the last check, added to every step
+  bool met_pending = false;   // dout holds the met batches' dL/dR from the last check, not yet back-propagated
   MatrixXf xlive;
   double loss = 0;
 
@@ -325,8 +326,7 @@ double HsbcLearner::train_member(int m, int& steps) {
         any_met = true;
       }
     }
-    std::fill(met_grad.begin(), met_grad.end(), 0.f);
-    if (any_met) ensemble_.backward(m, states_, dout, ws, met_grad.data());  // ws still holds the states' pass
+    met_pending = any_met;  // back-propagated only if training goes on (see the loop)
     if (s_.max_active_batches > 0) {
       std::vector<int> idx;
       for (int k = 0; k < K; ++k)
@@ -388,6 +388,8 @@ double HsbcLearner::train_member(int m, int& steps) {
       } else if (s_.patience > 0 && ++stale >= s_.patience) {
         return loss;  // no progress toward the cuts for `patience` checks: the filter will decide
       }
+      std::fill(met_grad.begin(), met_grad.end(), 0.f);
+      if (met_pending) ensemble_.backward(m, states_, dout, ws, met_grad.data());  // ws still holds the states' pass
     }
     // one forward pass over the distinct states of every live label
     ensemble_.forward(m, xlive, ws);

@@ -157,6 +157,10 @@ void Session::begin_round() {
   const auto t_roll = Clock::now();
   double t_query = 0;
   std::vector<Query> resampled;  // passing buffer-vs-buffer pairs
+  // Pairs whose disagreement passes eta go to `passing`, the rest are kept for the fallback.
+  auto split = [&](std::vector<Query>&& pairs, std::vector<Query>& passing) {
+    for (auto& q : pairs) (q.disagreement > ts.eta ? passing : others).push_back(std::move(q));
+  };
   while (static_cast<int>(candidates.size() + resampled.size()) < N && rec.rollouts < cfg_.max_rollouts_per_round) {
     const int wave = std::min(cfg_.parallel_rollouts, cfg_.max_rollouts_per_round - rec.rollouts);
     std::vector<RolloutRequest> reqs;
@@ -188,21 +192,10 @@ void Session::begin_round() {
           for (auto& q : extra) scored.push_back(std::move(q));
         }
       }
-      for (auto& q : scored) {
-        if (q.disagreement > ts.eta)
-          candidates.push_back(std::move(q));
-        else
-          others.push_back(std::move(q));
-      }
+      split(std::move(scored), candidates);
       if (cfg_.new_pairs_first && cfg_.buffer_resample > 0 &&
-          static_cast<int>(candidates.size() + resampled.size()) < N) {  // drawn only while the new pairs fall short
-        for (auto& q : qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_)) {
-          if (q.disagreement > ts.eta)
-            resampled.push_back(std::move(q));
-          else
-            others.push_back(std::move(q));
-        }
-      }
+          static_cast<int>(candidates.size() + resampled.size()) < N)  // drawn only while the new pairs fall short
+        split(qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_), resampled);
       t_query += seconds_since(tq);
     }
   }
