@@ -224,8 +224,10 @@ double HsbcLearner::train_member(int m, int& steps) {
   const Eigen::Index U = states_.cols();
   Adam adam(P, s_.lr, s_.weight_decay);
   AlignedFloats grad(P);
-  MlpWorkspace ws;
-  Eigen::Matrix<float, 1, Eigen::Dynamic> dout;
+  MlpWorkspace ws;                                  // passes over every distinct state (checks)
+  Eigen::Matrix<float, 1, Eigen::Dynamic> dout;     // dL/dr per distinct state
+  MlpWorkspace wsl;                                 // passes over the live labels' states (steps): kept apart so
+  Eigen::Matrix<float, 1, Eigen::Dynamic> doutl;    // that checks and steps never reallocate each other's buffers
   std::vector<std::vector<float>> diffs(K);
   float* theta = ensemble_.params(m);
   steps = 0;
@@ -392,14 +394,14 @@ double HsbcLearner::train_member(int m, int& steps) {
       if (met_pending) ensemble_.backward(m, states_, dout, ws, met_grad.data());  // ws still holds the states' pass
     }
     // one forward pass over the distinct states of every live label
-    ensemble_.forward(m, xlive, ws);
+    ensemble_.forward(m, xlive, wsl);
     const int nl = static_cast<int>(live.size());
     ldiff.resize(nl);
     for (int k = 0; k < K; ++k) S[k] = frozen_soft[k], met[k] = frozen_met[k];
     size_t off = 0;
     for (int i = 0; i < nl; ++i) {
       const PackedBatch& b = packed_[live[i].batch];
-      indexed_differences(1, b.length, live_idx.data() + off, ws.out.data(), one);
+      indexed_differences(1, b.length, live_idx.data() + off, wsl.out.data(), one);
       off += 2 * static_cast<size_t>(b.length);
       ldiff[i] = one[0];
       const float sd = b.sign[live[i].pair] * ldiff[i];
@@ -413,7 +415,7 @@ double HsbcLearner::train_member(int m, int& steps) {
       need_check = true;                   // (right after a check, float noise between the two passes can
       continue;                            // put a label on the margin: then just take the step)
     }
-    dout.setZero(1, xlive.cols());
+    doutl.setZero(1, xlive.cols());
     off = 0;
     for (int i = 0; i < nl; ++i) {
       const PackedBatch& b = packed_[live[i].batch];
@@ -421,11 +423,11 @@ double HsbcLearner::train_member(int m, int& steps) {
       const float sgn = b.sign[live[i].pair];
       const double sj = sigmoid(s_.beta * sgn * ldiff[i]);
       add_pair_gradient(b.length, live_idx.data() + off, dloss_dsoft(S[k], b.cut) * s_.beta * sgn * sj * (1.0 - sj),
-                        dout.data());
+                        doutl.data());
       off += 2 * static_cast<size_t>(b.length);
     }
     std::copy(met_grad.begin(), met_grad.end(), grad.begin());
-    ensemble_.backward(m, xlive, dout, ws, grad.data());
+    ensemble_.backward(m, xlive, doutl, wsl, grad.data());
     adam.step(theta, grad.data());
     ++steps;
     ++since_check;

@@ -36,10 +36,13 @@ struct Layout {
 }  // namespace
 
 void MlpWorkspace::resize(int hidden, int n) {
-  if (a1.rows() != hidden || a1.cols() != n) {
+  if (a1.rows() != hidden || a1.cols() < n) {
     a1.resize(hidden, n);
     a2.resize(hidden, n);
     a3.resize(hidden, n);
+    d1.resize(hidden, n);
+    d2.resize(hidden, n);
+    d3.resize(hidden, n);
   }
   out.resize(1, n);
 }
@@ -82,13 +85,16 @@ void RewardEnsemble::forward(int m, const Eigen::Ref<const MatrixXf>& x, MlpWork
   ws.resize(hidden_, n);
   MapCM W1(p + L.w1, hidden_, input_dim_), W2(p + L.w2, hidden_, hidden_), W3(p + L.w3, hidden_, hidden_);
   MapCV b1(p + L.b1, hidden_), b2(p + L.b2, hidden_), b3(p + L.b3, hidden_), w4(p + L.w4, hidden_);
-  ws.a1.noalias() = W1 * x;
-  ws.a1 = (ws.a1.colwise() + b1).cwiseMax(0.f);
-  ws.a2.noalias() = W2 * ws.a1;
-  ws.a2 = (ws.a2.colwise() + b2).cwiseMax(0.f);
-  ws.a3.noalias() = W3 * ws.a2;
-  ws.a3 = (ws.a3.colwise() + b3).cwiseMax(0.f);
-  ws.out.noalias() = w4.transpose() * ws.a3;
+  auto a1 = ws.a1.leftCols(n);
+  auto a2 = ws.a2.leftCols(n);
+  auto a3 = ws.a3.leftCols(n);
+  a1.noalias() = W1 * x;
+  a1 = (a1.colwise() + b1).cwiseMax(0.f);
+  a2.noalias() = W2 * a1;
+  a2 = (a2.colwise() + b2).cwiseMax(0.f);
+  a3.noalias() = W3 * a2;
+  a3 = (a3.colwise() + b3).cwiseMax(0.f);
+  ws.out.noalias() = w4.transpose() * a3;
   const float b4 = p[L.b4];
   ws.out = (ws.out.array() + b4).tanh();
 }
@@ -99,28 +105,33 @@ void RewardEnsemble::backward(int m, const Eigen::Ref<const MatrixXf>& x,
   const Layout L(hidden_, input_dim_);
   const float* p = params(m);
   const int n = static_cast<int>(x.cols());
+  if (ws.out.cols() != n || dout.cols() != n)
+    throw std::invalid_argument("backward: x, dout and the last forward pass must have the same number of columns");
   MapCM W2(p + L.w2, hidden_, hidden_), W3(p + L.w3, hidden_, hidden_);
   MapCV w4(p + L.w4, hidden_);
   MapM gW1(grad + L.w1, hidden_, input_dim_), gW2(grad + L.w2, hidden_, hidden_), gW3(grad + L.w3, hidden_, hidden_);
   MapV gb1(grad + L.b1, hidden_), gb2(grad + L.b2, hidden_), gb3(grad + L.b3, hidden_), gw4(grad + L.w4, hidden_);
+  const auto a1 = ws.a1.leftCols(n);
+  const auto a2 = ws.a2.leftCols(n);
+  const auto a3 = ws.a3.leftCols(n);
+  auto d1 = ws.d1.leftCols(n);
+  auto d2 = ws.d2.leftCols(n);
+  auto d3 = ws.d3.leftCols(n);
   ws.dz4 = dout.array() * (1.f - ws.out.array().square());
-  gw4.noalias() += ws.a3 * ws.dz4.transpose();
+  gw4.noalias() += a3 * ws.dz4.transpose();
   grad[L.b4] += ws.dz4.sum();
-  ws.d3.resize(hidden_, n);
-  ws.d3.noalias() = w4 * ws.dz4;
-  ws.d3 = (ws.a3.array() > 0.f).select(ws.d3, 0.f);
-  gW3.noalias() += ws.d3 * ws.a2.transpose();
-  gb3 += ws.d3.rowwise().sum();
-  ws.d2.resize(hidden_, n);
-  ws.d2.noalias() = W3.transpose() * ws.d3;
-  ws.d2 = (ws.a2.array() > 0.f).select(ws.d2, 0.f);
-  gW2.noalias() += ws.d2 * ws.a1.transpose();
-  gb2 += ws.d2.rowwise().sum();
-  ws.d1.resize(hidden_, n);
-  ws.d1.noalias() = W2.transpose() * ws.d2;
-  ws.d1 = (ws.a1.array() > 0.f).select(ws.d1, 0.f);
-  gW1.noalias() += ws.d1 * x.transpose();
-  gb1 += ws.d1.rowwise().sum();
+  d3.noalias() = w4 * ws.dz4;
+  d3 = (a3.array() > 0.f).select(d3, 0.f);
+  gW3.noalias() += d3 * a2.transpose();
+  gb3 += d3.rowwise().sum();
+  d2.noalias() = W3.transpose() * d3;
+  d2 = (a2.array() > 0.f).select(d2, 0.f);
+  gW2.noalias() += d2 * a1.transpose();
+  gb2 += d2.rowwise().sum();
+  d1.noalias() = W2.transpose() * d2;
+  d1 = (a1.array() > 0.f).select(d1, 0.f);
+  gW1.noalias() += d1 * x.transpose();
+  gb1 += d1.rowwise().sum();
 }
 
 void RewardEnsemble::forward_mean(const Eigen::Ref<const MatrixXf>& x, MlpWorkspace& ws, float* out) const {

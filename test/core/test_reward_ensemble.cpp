@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 
 #include "hsbc_alignment/core/reward_ensemble.hpp"
 #include "hsbc_alignment/core/rng.hpp"
@@ -93,6 +94,29 @@ TEST(RewardEnsemble, BackwardAccumulates) {
   e.backward(0, x, c, ws, g2.data());
   e.backward(0, x, c, ws, g2.data());
   for (int i = 0; i < e.num_params(); ++i) EXPECT_NEAR(g2[i], 2 * g1[i], 1e-5f + 1e-5f * std::abs(g1[i]));
+}
+
+TEST(RewardEnsemble, AWorkspaceReusedAcrossPassSizesGivesTheSameRewardsAndGradients) {
+  // A workspace keeps its largest buffers (a trainer alternates full checks and smaller steps): a pass after a larger
+  // one must give, bit for bit, the rewards and gradients a fresh workspace gives, and reject a dout of another size.
+  RewardEnsemble e(2, 6, 21);
+  const MatrixXf big = random_inputs(6, 300, 3), small = random_inputs(6, 37, 4);
+  Eigen::Matrix<float, 1, Eigen::Dynamic> cbig(1, 300), csmall(1, 37);
+  for (int i = 0; i < 300; ++i) cbig[i] = 0.01f * static_cast<float>(i % 17 - 8);
+  for (int i = 0; i < 37; ++i) csmall[i] = 0.05f * static_cast<float>(i % 5 - 2);
+  MlpWorkspace fresh, reused;
+  AlignedFloats g_fresh(e.num_params(), 0.f), g_reused(e.num_params(), 0.f), g_big(e.num_params(), 0.f);
+  e.forward(1, small, fresh);
+  e.backward(1, small, csmall, fresh, g_fresh.data());
+  e.forward(1, big, reused);
+  e.backward(1, big, cbig, reused, g_big.data());
+  e.forward(1, small, reused);
+  ASSERT_EQ(reused.out.cols(), 37);
+  EXPECT_EQ(reused.a1.cols(), 300) << "the buffers keep their capacity";
+  for (int i = 0; i < 37; ++i) EXPECT_EQ(reused.out[i], fresh.out[i]);
+  e.backward(1, small, csmall, reused, g_reused.data());
+  EXPECT_EQ(g_reused, g_fresh);
+  EXPECT_THROW(e.backward(1, small, cbig, reused, g_reused.data()), std::invalid_argument);
 }
 
 TEST(Adam, FirstStepMovesByLearningRateAgainstTheGradient) {

@@ -19,12 +19,16 @@ using VectorXf = Eigen::Matrix<float, Eigen::Dynamic, 1>;
 /// never depend on where a buffer happens to be allocated (and so on which thread allocated it).
 using AlignedFloats = std::vector<float, Eigen::aligned_allocator<float>>;
 
-/// Scratch buffers for one thread; reuse it to avoid allocations in hot loops.
+/// Scratch buffers for one thread; reuse it to avoid allocations in hot loops. The h x n buffers only grow (a pass
+/// over n columns uses their first n): a workspace that alternates between passes of different sizes (a trainer's
+/// full checks and its smaller steps) would otherwise free and map megabytes on every pass, and the page faults of
+/// touching them again cost as much as the arithmetic.
 struct MlpWorkspace {
-  MatrixXf a1, a2, a3;  // post-ReLU activations, h x n
-  MatrixXf d1, d2, d3;  // back-propagated errors, h x n
+  MatrixXf a1, a2, a3;  // post-ReLU activations, h x capacity; columns [0, n) hold the last forward pass
+  MatrixXf d1, d2, d3;  // back-propagated errors, h x capacity
   Eigen::Matrix<float, 1, Eigen::Dynamic> out;  // tanh outputs, 1 x n
-  Eigen::Matrix<float, 1, Eigen::Dynamic> dz4;
+  Eigen::Matrix<float, 1, Eigen::Dynamic> dz4;  // 1 x n
+  /// Makes room for a pass over n columns (out is resized to exactly n).
   void resize(int hidden, int n);
 };
 
