@@ -8,9 +8,15 @@
 //                    [full=1] [out=bench/results/train_<task>.md]
 //   (patience=, max_active=, met=, check=, min_progress= override the trainer's settings; history=session also
 //   takes variant=check:6,patience:20,... : a second trainer timed from the same ensemble on the same batch)
+//   history=session save=DIR also writes, for every measured round, DIR/pairs_<P>/: the labels up to that round
+//     (preferences.log, the dataset format), the ensemble before its update (ensemble_before.txt) and state.txt
+//     (config, seed, gamma, round). history=saved from=DIR/pairs_<P> then times that one update again in seconds,
+//     with any trainer arguments or variant=, without replaying the session (same members, bit for bit).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <sstream>
@@ -19,6 +25,7 @@
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/learner.hpp"
 #include "hsbc_alignment/core/mppi.hpp"
+#include "hsbc_alignment/core/preference_store.hpp"
 #include "hsbc_alignment/core/query.hpp"
 #include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/core/teacher.hpp"
@@ -76,6 +83,86 @@ void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
   hs.validate();
 }
 
+// Writes the state a measured update starts from: every label so far (grouped by the round that asked it), the
+// ensemble before the update, and what is needed to build the same learner.
+void save_state(const std::string& dir, const hsbc::SessionConfig& cfg, const std::string& config, int round,
+                const std::vector<hsbc::LabeledQuery>& labels, const hsbc::RewardEnsemble& before) {
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream f(dir + "/preferences.log");
+    f << "hsbc_preferences 1\n";
+    for (const auto& l : labels) {
+      hsbc::PendingQuery q;
+      q.query = l.query;
+      q.group = l.query.round;
+      f << hsbc::format_query_record(q) << '\n' << hsbc::format_answer_record(l.query.id, l.answer, l.answerer, 0.0) << '\n';
+    }
+    if (!f) throw std::runtime_error(dir + "/preferences.log: cannot write");
+  }
+  std::ofstream e(dir + "/ensemble_before.txt");
+  before.save(e);
+  std::ofstream st(dir + "/state.txt");
+  st << "config " << config << "\nseed " << cfg.seed << "\ngamma " << cfg.gamma << "\nround " << round << "\n";
+  if (!e || !st) throw std::runtime_error(dir + ": cannot write the state files");
+}
+
+// history=saved: one update from a state written by save=, timed again.
+int saved_history(std::map<std::string, std::string>& a) {
+  const std::string dir = a["from"];
+  if (dir.empty()) throw std::invalid_argument("from: history=saved needs from=DIR (a pairs_<P> folder written by save=)");
+  std::map<std::string, std::string> st;
+  {
+    std::ifstream f(dir + "/state.txt");
+    if (!f) throw std::runtime_error(dir + "/state.txt: cannot read (write it with history=session save=DIR)");
+    for (std::string k, v; f >> k >> v;) st[k] = v;
+  }
+  for (const char* k : {"config", "seed", "gamma", "round"})
+    if (st[k].empty()) throw std::runtime_error(dir + "/state.txt: no '" + k + "' line");
+  std::vector<std::string> ov{"seed=" + st["seed"], "gamma=" + st["gamma"], "threads=" + a["threads"], "output_dir="};
+  hsbc::SessionConfig cfg = hsbc::load_session(st["config"], ov, hsbc::default_config_dir());
+  hsbc::HsbcSettings h = cfg.hsbc;
+  h.members = cfg.members, h.gamma = cfg.gamma, h.beta = cfg.task.beta;
+  apply_variant(trainer_list(a), h);
+  const int round = std::stoi(st["round"]);
+  const hsbc::DatasetContents data = hsbc::read_dataset(dir + "/preferences.log");
+  std::map<int64_t, int64_t> group;
+  for (const auto& q : data.queries) group[q.query.id] = q.group;
+  std::map<int64_t, std::vector<hsbc::LabeledQuery>> batches;  // by the round that asked them
+  for (const auto& l : data.answers) batches[group.at(l.query.id)].push_back(l);
+  if (batches.empty() || batches.rbegin()->first != round)
+    throw std::runtime_error(dir + "/preferences.log: its last batch is not round " + st["round"] + "'s");
+  std::ifstream ef(dir + "/ensemble_before.txt");
+  hsbc::RewardEnsemble before = hsbc::RewardEnsemble::load(ef);
+  const auto task = std::make_shared<const hsbc::Task>(cfg.task);
+  if (before.members() != h.members || before.input_dim() != task->feature_dim())
+    throw std::runtime_error(dir + "/ensemble_before.txt: its members or input size do not match the config's");
+  auto pool = std::make_shared<hsbc::ThreadPool>(cfg.threads);
+  hsbc::HsbcLearner learner(task->feature_dim(), h, cfg.seed, pool);
+  for (auto it = batches.begin(); std::next(it) != batches.end(); ++it) learner.add_batch(it->second);
+  learner.mutable_ensemble() = before;
+  learner.add_batch(batches.rbegin()->second);
+  hsbc::HsbcLearner ref = learner, alt = learner;
+  auto timed = [&](hsbc::HsbcLearner& l, const char* name) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto u = l.update(round);
+    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("| %s | %zu | %.3f | %d | %d |\n", name, l.labels().size(), t, u.steps_run, u.survivors);
+  };
+  std::printf("state %s (round %d, %d distinct states), %d threads%s\n\n| trainer | stored pairs | s/round | Adam steps "
+              "(all members) | survivors |\n|---|---|---|---|---|\n",
+              dir.c_str(), round, static_cast<int>(learner.states().cols()), cfg.threads, trainer_overrides(a).c_str());
+  timed(learner, "early stopping");
+  if (!a["variant"].empty()) {
+    apply_variant(a["variant"], alt.mutable_settings());
+    timed(alt, ("variant " + a["variant"]).c_str());
+  }
+  if (a["full"] == "1") {
+    ref.mutable_settings().early_stop = false;
+    timed(ref, "reference, 500 full steps");
+  }
+  return 0;
+}
+
 // The measured rounds inside a real session: the history (trajectories from MPPI on the learned reward, the
 // disagreement queries, the teacher's labels) is the one a user's session has.
 int session_history(std::map<std::string, std::string>& a) {
@@ -119,10 +206,13 @@ int session_history(std::map<std::string, std::string>& a) {
     const auto* before = dynamic_cast<const hsbc::HsbcLearner*>(&session.learner());
     if (!before) throw std::logic_error("the session's learner is not HSBC");
     hsbc::HsbcLearner ref = *before, alt = *before;
+    const hsbc::RewardEnsemble ensemble_before = before->ensemble();
     const hsbc::RoundRecord rec = session.run_round();
     const auto& now = dynamic_cast<const hsbc::HsbcLearner&>(session.learner());
     const auto& labels = now.labels();
     const std::vector<hsbc::LabeledQuery> batch(labels.end() - (labels.size() - ref.labels().size()), labels.end());
+    if (!a["save"].empty())
+      save_state(a["save"] + "/pairs_" + std::to_string(rec.total_labels), cfg, config, round, labels, ensemble_before);
     std::string t_ref = "-", surv_ref = "-";
     if (full) {
       ref.mutable_settings().early_stop = false;
@@ -168,14 +258,16 @@ int session_history(std::map<std::string, std::string>& a) {
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", ""}, {"threads", "2"}, {"full", "1"}, {"out", ""},
                                        {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"},
-                                       {"history", "session"}, {"config", ""}, {"seed", "1"}, {"gamma", ""}, {"variant", ""}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [out=FILE]")) return 2;
-  if (a["history"] != "session" && a["history"] != "random") {
-    std::cerr << "hsbc_bench_train: history must be session or random, not '" << a["history"] << "'\n";
+                                       {"history", "session"}, {"config", ""}, {"seed", "1"}, {"gamma", ""}, {"variant", ""},
+                                       {"save", ""}, {"from", ""}};
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random|saved] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [save=DIR] [from=DIR] [out=FILE]")) return 2;
+  if (a["history"] != "session" && a["history"] != "random" && a["history"] != "saved") {
+    std::cerr << "hsbc_bench_train: history must be session, random or saved, not '" << a["history"] << "'\n";
     return 2;
   }
   try {
     if (a["history"] == "session") return session_history(a);
+    if (a["history"] == "saved") return saved_history(a);
     if (a["task"].empty()) a["task"] = "cartpole";
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
     auto task = std::make_shared<const hsbc::Task>(spec);
