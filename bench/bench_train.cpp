@@ -13,6 +13,7 @@
 //     (config, seed, gamma, round). history=saved from=DIR/pairs_<P> then times that one update again in seconds,
 //     with any trainer arguments or variant=, without replaying the session (same members, bit for bit).
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -60,10 +61,10 @@ std::string trainer_list(std::map<std::string, std::string>& a) {
   return s;
 }
 
-// key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps). The one place the
-// benchmark's trainer arguments are applied: the command line's patience= ... (through trainer_list()) and
-// variant= (applied to a copy of the learner before each measured update, timed on the same batch: a same-state
-// comparison).
+// key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps, margin = stop_margin,
+// live_logit). The one place the benchmark's trainer arguments are applied: the command line's patience= ...
+// (through trainer_list()) and variant= (applied to a copy of the learner before each measured update, timed on
+// the same batch: a same-state comparison).
 void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
   for (std::stringstream ss(list); ss.good();) {
     std::string item;
@@ -72,13 +73,32 @@ void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
     const auto c = item.find(':');
     if (c == std::string::npos) throw std::invalid_argument("variant: '" + item + "' is not key:value");
     const std::string k = item.substr(0, c), v = item.substr(c + 1);
-    if (k == "patience") hs.patience = std::stoi(v);
-    else if (k == "check") hs.check_every = std::stoi(v);
-    else if (k == "min_progress") hs.min_progress = std::stod(v);
-    else if (k == "max_active") hs.max_active_batches = std::stoi(v);
-    else if (k == "met") hs.train_met_batches = v == "1";
-    else if (k == "max_steps") hs.max_steps = std::stoi(v);
-    else throw std::invalid_argument("variant: unknown trainer key '" + k + "'");
+    auto number = [&]() {
+      size_t used = 0;
+      double x = 0;
+      try {
+        x = std::stod(v, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != v.size()) throw std::invalid_argument(k + ": '" + v + "' is not a number");
+      return x;
+    };
+    auto integer = [&]() {
+      const double x = number();
+      if (x != std::floor(x)) throw std::invalid_argument(k + ": '" + v + "' is not an integer");
+      return static_cast<int>(x);
+    };
+    if (k == "patience") hs.patience = integer();
+    else if (k == "check") hs.check_every = integer();
+    else if (k == "min_progress") hs.min_progress = number();
+    else if (k == "max_active") hs.max_active_batches = integer();
+    else if (k == "met") hs.train_met_batches = integer() == 1;
+    else if (k == "max_steps") hs.max_steps = integer();
+    else if (k == "margin") hs.stop_margin = number();
+    else if (k == "live_logit") hs.live_logit = number();
+    else throw std::invalid_argument("variant: unknown trainer key '" + k + "' (patience, check, min_progress, max_active, "
+                                     "met, max_steps, margin, live_logit)");
   }
   hs.validate();
 }
@@ -123,6 +143,8 @@ int saved_history(std::map<std::string, std::string>& a) {
   hsbc::HsbcSettings h = cfg.hsbc;
   h.members = cfg.members, h.gamma = cfg.gamma, h.beta = cfg.task.beta;
   apply_variant(trainer_list(a), h);
+  hsbc::HsbcSettings probe = h;
+  apply_variant(a["variant"], probe);  // a bad variant= is refused before anything is timed
   const int round = std::stoi(st["round"]);
   const hsbc::DatasetContents data = hsbc::read_dataset(dir + "/preferences.log");
   std::map<int64_t, int64_t> group;
@@ -181,6 +203,8 @@ int session_history(std::map<std::string, std::string>& a) {
   ov.push_back("rounds=" + std::to_string(std::max(probe.rounds, sizes.back() / probe.batch_size)));
   hsbc::SessionConfig cfg = hsbc::load_session(config, ov, hsbc::default_config_dir());
   apply_variant(trainer_list(a), cfg.hsbc);
+  hsbc::HsbcSettings probe_variant = cfg.hsbc;
+  apply_variant(a["variant"], probe_variant);  // a bad variant= is refused before the session runs
   const bool full = a["full"] == "1";
   const std::string out = a["out"].empty() ? "bench/results/train_" + cfg.task.name + ".md" : a["out"];
   hsbc::Session session(cfg);
