@@ -10,8 +10,8 @@
 //   takes variant=check:6,patience:20,... : a second trainer timed from the same ensemble on the same batch)
 //   history=session save=DIR also writes, for every measured round, DIR/pairs_<P>/: the labels up to that round
 //     (preferences.log, the dataset format), the ensemble before its update (ensemble_before.txt) and state.txt
-//     (config, seed, gamma, round). history=saved from=DIR/pairs_<P> then times that one update again in seconds,
-//     with any trainer arguments or variant=, without replaying the session (same members, bit for bit).
+//     (config, seed, gamma, round, task if given). history=saved from=DIR/pairs_<P> then times that one update
+//     again in seconds, with any trainer arguments or variant=, without replaying the session (same members).
 #include <algorithm>
 #include <cmath>
 #include <chrono>
@@ -105,8 +105,8 @@ void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
 
 // Writes the state a measured update starts from: every label so far (grouped by the round that asked it), the
 // ensemble before the update, and what is needed to build the same learner.
-void save_state(const std::string& dir, const hsbc::SessionConfig& cfg, const std::string& config, int round,
-                const std::vector<hsbc::LabeledQuery>& labels, const hsbc::RewardEnsemble& before) {
+void save_state(const std::string& dir, const hsbc::SessionConfig& cfg, const std::string& config, const std::string& task,
+                int round, const std::vector<hsbc::LabeledQuery>& labels, const hsbc::RewardEnsemble& before) {
   std::filesystem::create_directories(dir);
   {
     std::ofstream f(dir + "/preferences.log");
@@ -122,7 +122,10 @@ void save_state(const std::string& dir, const hsbc::SessionConfig& cfg, const st
   std::ofstream e(dir + "/ensemble_before.txt");
   before.save(e);
   std::ofstream st(dir + "/state.txt");
-  st << "config " << config << "\nseed " << cfg.seed << "\ngamma " << cfg.gamma << "\nround " << round << "\n";
+  char g[32];
+  std::snprintf(g, sizeof g, "%.17g", cfg.gamma);
+  st << "config " << config << "\nseed " << cfg.seed << "\ngamma " << g << "\nround " << round << "\n";
+  if (!task.empty()) st << "task " << task << "\n";  // as given on the command line (else the config's)
   if (!e || !st) throw std::runtime_error(dir + ": cannot write the state files");
 }
 
@@ -134,11 +137,15 @@ int saved_history(std::map<std::string, std::string>& a) {
   {
     std::ifstream f(dir + "/state.txt");
     if (!f) throw std::runtime_error(dir + "/state.txt: cannot read (write it with history=session save=DIR)");
-    for (std::string k, v; f >> k >> v;) st[k] = v;
+    for (std::string line; std::getline(f, line);) {  // "key value", the value to the end of the line
+      const auto sp = line.find(' ');
+      if (sp != std::string::npos) st[line.substr(0, sp)] = line.substr(sp + 1);
+    }
   }
   for (const char* k : {"config", "seed", "gamma", "round"})
     if (st[k].empty()) throw std::runtime_error(dir + "/state.txt: no '" + k + "' line");
   std::vector<std::string> ov{"seed=" + st["seed"], "gamma=" + st["gamma"], "threads=" + a["threads"], "output_dir="};
+  if (!st["task"].empty()) ov.push_back("task=" + st["task"]);
   hsbc::SessionConfig cfg = hsbc::load_session(st["config"], ov, hsbc::default_config_dir());
   hsbc::HsbcSettings h = cfg.hsbc;
   h.members = cfg.members, h.gamma = cfg.gamma, h.beta = cfg.task.beta;
@@ -236,7 +243,8 @@ int session_history(std::map<std::string, std::string>& a) {
     const auto& labels = now.labels();
     const std::vector<hsbc::LabeledQuery> batch(labels.end() - (labels.size() - ref.labels().size()), labels.end());
     if (!a["save"].empty())
-      save_state(a["save"] + "/pairs_" + std::to_string(rec.total_labels), cfg, config, round, labels, ensemble_before);
+      save_state(a["save"] + "/pairs_" + std::to_string(rec.total_labels), cfg, config, a["task"], round, labels,
+                 ensemble_before);
     std::string t_ref = "-", surv_ref = "-";
     if (full) {
       ref.mutable_settings().early_stop = false;
