@@ -185,14 +185,11 @@ void Session::begin_round() {
         continue;
       }
       const auto tq = Clock::now();
-      auto scored = qgen_->add_trajectory(traj, learner_->ensemble(), rng_);
-      if (!cfg_.new_pairs_first) {  // buffer-vs-buffer pairs drawn while short before this rollout, shuffled in
-        if (cfg_.buffer_resample > 0 && static_cast<int>(candidates.size()) < N) {
-          auto extra = qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_);
-          for (auto& q : extra) scored.push_back(std::move(q));
-        }
-      }
-      split(std::move(scored), candidates);
+      const bool short_before = static_cast<int>(candidates.size()) < N;  // before this rollout's pairs
+      split(qgen_->add_trajectory(traj, learner_->ensemble(), rng_), candidates);
+      // buffer-vs-buffer pairs, drawn while short before this rollout and shuffled in with the new ones
+      if (!cfg_.new_pairs_first && cfg_.buffer_resample > 0 && short_before)
+        split(qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_), candidates);
       if (cfg_.new_pairs_first && cfg_.buffer_resample > 0 &&
           static_cast<int>(candidates.size() + resampled.size()) < N)  // drawn only while the new pairs fall short
         split(qgen_->resample_buffer(cfg_.buffer_resample, learner_->ensemble(), rng_), resampled);

@@ -105,9 +105,8 @@ class RvizPanel(unittest.TestCase):
             if first is None:
                 log.flush()
                 with open(log.name, errors="replace") as f:
-                    tail = f.read()[-2000:]
-            self.assertIsNotNone(first, "no 'First better' button on the screen (%s); rviz's output ends:\n%s" %
-                                 ("; ".join(tries), tail if first is None else ""))
+                    self.fail("no 'First better' button on the screen (%s); rviz's output ends:\n%s" %
+                              ("; ".join(tries), f.read()[-2000:]))
             time.sleep(1.0)
             shot = screenshot(display)
             w, h, px = shot
