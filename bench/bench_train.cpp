@@ -62,7 +62,7 @@ std::string trainer_list(std::map<std::string, std::string>& a) {
 }
 
 // key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps, margin = stop_margin,
-// live_logit, met_refresh). The one place the benchmark's trainer arguments are applied: the command line's patience= ...
+// live_logit). The one place the benchmark's trainer arguments are applied: the command line's patience= ...
 // (through trainer_list()) and variant= (applied to a copy of the learner before each measured update, timed on
 // the same batch: a same-state comparison).
 void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
@@ -97,9 +97,8 @@ void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
     else if (k == "max_steps") hs.max_steps = integer();
     else if (k == "margin") hs.stop_margin = number();
     else if (k == "live_logit") hs.live_logit = number();
-    else if (k == "met_refresh") hs.met_refresh = integer();
     else throw std::invalid_argument("variant: unknown trainer key '" + k + "' (patience, check, min_progress, max_active, "
-                                     "met, max_steps, margin, live_logit, met_refresh)");
+                                     "met, max_steps, margin, live_logit)");
   }
   hs.validate();
 }

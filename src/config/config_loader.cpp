@@ -268,7 +268,6 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
     h.get("max_active_batches", c.hsbc.max_active_batches);
     h.get("train_met_batches", c.hsbc.train_met_batches);
     h.get("live_logit", c.hsbc.live_logit);
-    h.get("met_refresh", c.hsbc.met_refresh);
     h.get("densify_noise", c.hsbc.densify_noise);
     h.finish();
   }

@@ -79,7 +79,6 @@ void HsbcSettings::validate() const {
   if (patience < 0) bad("hsbc.patience", "must be >= 0 (0 = never give up before max_steps)");
   if (!(min_progress >= 0 && min_progress < 1)) bad("hsbc.min_progress", "must be in [0, 1)");
   if (!(live_logit > 0)) bad("hsbc.live_logit", "must be > 0");
-  if (met_refresh < 1) bad("hsbc.met_refresh", "must be >= 1 (1 = at every check)");
   if (max_active_batches < 0) bad("hsbc.max_active_batches", "must be >= 0 (0 = every violated batch)");
   if (!(densify_noise >= 0)) bad("hsbc.densify_noise", "must be >= 0");
 }
@@ -294,10 +293,8 @@ double HsbcLearner::train_member(int m, int& steps) {
   std::vector<int> short_by(K, 0);
   std::vector<char> active(K, 0);
   std::vector<float> deficits;
-  AlignedFloats met_grad(P);  // gradient of the met batches' terms when last taken, added to every step
+  AlignedFloats met_grad(P);  // gradient of the met batches' terms at the last check, added to every step
   bool met_pending = false;   // dout holds the met batches' dL/dR from the last check, not yet back-propagated
-  std::vector<char> met_taken;  // which batches were met when met_grad was last taken (empty: never taken)
-  int checks_since_taken = 0;
   MatrixXf xlive;
   double loss = 0;
 
@@ -393,15 +390,8 @@ double HsbcLearner::train_member(int m, int& steps) {
       } else if (s_.patience > 0 && ++stale >= s_.patience) {
         return loss;  // no progress toward the cuts for `patience` checks: the filter will decide
       }
-      // The met batches are those the check left inactive (before max_active_batches trims the active ones).
-      std::vector<char> met_now(K);
-      for (int k = 0; k < K; ++k) met_now[k] = short_by[k] > 0 ? 0 : 1;
-      if (met_now != met_taken || ++checks_since_taken >= s_.met_refresh) {
-        std::fill(met_grad.begin(), met_grad.end(), 0.f);
-        if (met_pending) ensemble_.backward(m, states_, dout, ws, met_grad.data());  // ws still holds the states' pass
-        met_taken.swap(met_now);
-        checks_since_taken = 0;
-      }
+      std::fill(met_grad.begin(), met_grad.end(), 0.f);
+      if (met_pending) ensemble_.backward(m, states_, dout, ws, met_grad.data());  // ws still holds the states' pass
     }
     // one forward pass over the distinct states of every live label
     ensemble_.forward(m, xlive, wsl);

@@ -42,9 +42,6 @@ struct HsbcSettings {
   /// false: only violated batches are trained (with max_active_batches 2, check_every 10, patience 6,
   /// min_progress 0.02: the trainer of earlier versions).
   bool train_met_batches = true;
-  /// The met batches' gradient is taken again at a check when the set of met batches has changed since it was last
-  /// taken, and otherwise at every met_refresh-th check (1: at every check). Between, steps add the last one.
-  int met_refresh = 1;
   double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
   double densify_noise = 1e-4;
   void validate() const;
