@@ -20,6 +20,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "bench_common.hpp"
@@ -170,7 +171,10 @@ int saved_history(std::map<std::string, std::string>& a) {
   for (auto it = batches.begin(); std::next(it) != batches.end(); ++it) learner.add_batch(it->second);
   learner.mutable_ensemble() = before;
   learner.add_batch(batches.rbegin()->second);
-  hsbc::HsbcLearner ref = learner, alt = learner;
+  // Copies of the learner before its update, made only for the trainers asked for (a learner holds every label).
+  std::optional<hsbc::HsbcLearner> alt, ref;
+  if (!a["variant"].empty()) alt.emplace(learner);
+  if (a["full"] == "1") ref.emplace(learner);
   auto timed = [&](hsbc::HsbcLearner& l, const char* name) {
     const auto t0 = std::chrono::steady_clock::now();
     const auto u = l.update(round);
@@ -181,13 +185,13 @@ int saved_history(std::map<std::string, std::string>& a) {
               "(all members) | survivors |\n|---|---|---|---|---|\n",
               dir.c_str(), round, static_cast<int>(learner.states().cols()), cfg.threads, trainer_overrides(a).c_str());
   timed(learner, "early stopping");
-  if (!a["variant"].empty()) {
-    apply_variant(a["variant"], alt.mutable_settings());
-    timed(alt, ("variant " + a["variant"]).c_str());
+  if (alt) {
+    apply_variant(a["variant"], alt->mutable_settings());
+    timed(*alt, ("variant " + a["variant"]).c_str());
   }
-  if (a["full"] == "1") {
-    ref.mutable_settings().early_stop = false;
-    timed(ref, "reference, 500 full steps");
+  if (ref) {
+    ref->mutable_settings().early_stop = false;
+    timed(*ref, "reference, 500 full steps");
   }
   return 0;
 }
@@ -236,31 +240,34 @@ int session_history(std::map<std::string, std::string>& a) {
     while (session.rounds_done() < round) session.run_round();
     const auto* before = dynamic_cast<const hsbc::HsbcLearner*>(&session.learner());
     if (!before) throw std::logic_error("the session's learner is not HSBC");
-    hsbc::HsbcLearner ref = *before, alt = *before;
+    std::optional<hsbc::HsbcLearner> ref, alt;  // copies only for the trainers asked for
+    if (full) ref.emplace(*before);
+    if (!a["variant"].empty()) alt.emplace(*before);
+    const size_t labels_before = before->labels().size();
     const hsbc::RewardEnsemble ensemble_before = before->ensemble();
     const hsbc::RoundRecord rec = session.run_round();
     const auto& now = dynamic_cast<const hsbc::HsbcLearner&>(session.learner());
     const auto& labels = now.labels();
-    const std::vector<hsbc::LabeledQuery> batch(labels.end() - (labels.size() - ref.labels().size()), labels.end());
+    const std::vector<hsbc::LabeledQuery> batch(labels.begin() + static_cast<std::ptrdiff_t>(labels_before), labels.end());
     if (!a["save"].empty())
       save_state(a["save"] + "/pairs_" + std::to_string(rec.total_labels), cfg, config, a["task"], round, labels,
                  ensemble_before);
     std::string t_ref = "-", surv_ref = "-";
-    if (full) {
-      ref.mutable_settings().early_stop = false;
-      ref.add_batch(batch);
+    if (ref) {
+      ref->mutable_settings().early_stop = false;
+      ref->add_batch(batch);
       const auto t1 = std::chrono::steady_clock::now();
-      const auto ur = ref.update(round);
+      const auto ur = ref->update(round);
       char b[32];
       std::snprintf(b, sizeof b, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
       t_ref = b;
       surv_ref = std::to_string(ur.survivors);
     }
-    if (!a["variant"].empty()) {
-      apply_variant(a["variant"], alt.mutable_settings());
-      alt.add_batch(batch);
+    if (alt) {
+      apply_variant(a["variant"], alt->mutable_settings());
+      alt->add_batch(batch);
       const auto t2 = std::chrono::steady_clock::now();
-      const auto uv = alt.update(round);
+      const auto uv = alt->update(round);
       char vr[160];
       std::snprintf(vr, sizeof vr, "| %d | %.3f | %d | %d |\n", rec.total_labels,
                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count(), uv.steps_run, uv.survivors);

@@ -90,6 +90,7 @@ TEST(Config, BadValuesNameTheField) {
                                 {"rounds=abc", "rounds"},
                                 {"no_such_key=3", "no_such_key"},
                                 {"hsbc.no_such=1", "hsbc.no_such"},
+                                {"hsbc.check_every=0", "hsbc.check_every"},
                                 {"threads=0", "threads"}};
   for (const auto& c : cases) {
     const std::string msg = load_error({c.override_});
