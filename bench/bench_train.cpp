@@ -104,6 +104,22 @@ void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
   hs.validate();
 }
 
+// One measured update (training, filter, densify), timed as the session times it.
+struct TimedUpdate {
+  double seconds;
+  hsbc::UpdateStats stats;
+};
+TimedUpdate timed_update(hsbc::HsbcLearner& l, int round) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const hsbc::UpdateStats u = l.update(round);
+  return {std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), u};
+}
+std::string two_decimals(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", x);
+  return b;
+}
+
 // Writes the state a measured update starts from: every label so far (grouped by the round that asked it), the
 // ensemble before the update, and what is needed to build the same learner.
 void save_state(const std::string& dir, const hsbc::SessionConfig& cfg, const std::string& config, const std::string& task,
@@ -176,10 +192,9 @@ int saved_history(std::map<std::string, std::string>& a) {
   if (!a["variant"].empty()) alt.emplace(learner);
   if (a["full"] == "1") ref.emplace(learner);
   auto timed = [&](hsbc::HsbcLearner& l, const char* name) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto u = l.update(round);
-    const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("| %s | %zu | %.3f | %d | %d |\n", name, l.labels().size(), t, u.steps_run, u.survivors);
+    const TimedUpdate u = timed_update(l, round);
+    std::printf("| %s | %zu | %.3f | %d | %d |\n", name, l.labels().size(), u.seconds, u.stats.steps_run,
+                u.stats.survivors);
   };
   std::printf("state %s (round %d, %d distinct states), %d threads%s\n\n| trainer | stored pairs | s/round | Adam steps "
               "(all members) | survivors |\n|---|---|---|---|---|\n",
@@ -256,21 +271,17 @@ int session_history(std::map<std::string, std::string>& a) {
     if (ref) {
       ref->mutable_settings().early_stop = false;
       ref->add_batch(batch);
-      const auto t1 = std::chrono::steady_clock::now();
-      const auto ur = ref->update(round);
-      char b[32];
-      std::snprintf(b, sizeof b, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
-      t_ref = b;
-      surv_ref = std::to_string(ur.survivors);
+      const TimedUpdate ur = timed_update(*ref, round);
+      t_ref = two_decimals(ur.seconds);
+      surv_ref = std::to_string(ur.stats.survivors);
     }
     if (alt) {
       apply_variant(a["variant"], alt->mutable_settings());
       alt->add_batch(batch);
-      const auto t2 = std::chrono::steady_clock::now();
-      const auto uv = alt->update(round);
+      const TimedUpdate uv = timed_update(*alt, round);
       char vr[160];
-      std::snprintf(vr, sizeof vr, "| %d | %.3f | %d | %d |\n", rec.total_labels,
-                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t2).count(), uv.steps_run, uv.survivors);
+      std::snprintf(vr, sizeof vr, "| %d | %.3f | %d | %d |\n", rec.total_labels, uv.seconds, uv.stats.steps_run,
+                    uv.stats.survivors);
       variant_rows += vr;
       std::cout << "variant " << a["variant"] << ": " << vr << std::flush;
     }
@@ -367,26 +378,22 @@ int main(int argc, char** argv) {
         fast.add_batch(std::vector<hsbc::LabeledQuery>(labels.begin() + b * 10, labels.begin() + b * 10 + 10));
         fast.update(b);
       }
-      hsbc::HsbcLearner ref = fast;  // same state before the measured round
+      std::optional<hsbc::HsbcLearner> ref;  // same state before the measured round, only when asked for
+      if (full) ref.emplace(fast);
       const std::vector<hsbc::LabeledQuery> last(labels.begin() + (batches - 1) * 10, labels.begin() + batches * 10);
       fast.add_batch(last);
-      const auto t0 = std::chrono::steady_clock::now();
-      const auto us = fast.update(batches - 1);
-      const double t_fast = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const TimedUpdate us = timed_update(fast, batches - 1);
       std::string t_ref = "-", surv_ref = "-";
-      if (full) {
-        ref.mutable_settings().early_stop = false;
-        ref.add_batch(last);
-        const auto t1 = std::chrono::steady_clock::now();
-        const auto ur = ref.update(batches - 1);
-        char b[32];
-        std::snprintf(b, sizeof b, "%.2f", std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
-        t_ref = b;
-        surv_ref = std::to_string(ur.survivors);
+      if (ref) {
+        ref->mutable_settings().early_stop = false;
+        ref->add_batch(last);
+        const TimedUpdate ur = timed_update(*ref, batches - 1);
+        t_ref = two_decimals(ur.seconds);
+        surv_ref = std::to_string(ur.stats.survivors);
       }
       char row[256];
-      std::snprintf(row, sizeof row, "| %d | %.3f | %d | %s | %d / %s | %d / %d |\n", pairs, t_fast, us.steps_run,
-                    t_ref.c_str(), us.survivors, surv_ref.c_str(), static_cast<int>(fast.states().cols()),
+      std::snprintf(row, sizeof row, "| %d | %.3f | %d | %s | %d / %s | %d / %d |\n", pairs, us.seconds,
+                    us.stats.steps_run, t_ref.c_str(), us.stats.survivors, surv_ref.c_str(), static_cast<int>(fast.states().cols()),
                     pairs * 2 * spec.segment_length);
       md << row;
       std::cout << row << std::flush;
