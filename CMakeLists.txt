@@ -35,6 +35,7 @@ catkin_package(
 add_library(hsbc_core
   src/core/thread_pool.cpp
   src/core/reward_ensemble.cpp
+  src/core/dense_kernels.cpp
   src/core/task.cpp
   src/core/true_rewards.cpp
   src/core/trajectory.cpp

@@ -1,5 +1,6 @@
 // MPPI benchmark: simulation rate inside MPPI at 1 and 2 threads against the raw mj_step rate of the same model,
-// and the reward evaluation's FLOP rate against a plain Eigen matrix product of the same size.
+// and the reward evaluation's FLOP rate against a plain Eigen matrix product of the same size; with the fused reward
+// kernels (where built) and with Eigen's products alone.
 //   hsbc_bench_mppi [task=cartpole] [steps=20] [out=bench/results/mppi_<task>.md]
 #include <Eigen/Core>
 #include <chrono>
@@ -45,9 +46,14 @@ int main(int argc, char** argv) {
 
     // 2. MPPI on a 16-member ensemble at 1 and 2 threads (training settings)
     hsbc::RewardEnsemble ens(16, task->feature_dim(), 7);
-    struct Row { int threads; double sim_rate_per_thread, wall_rate, iters_per_s, flops_rate; };
+    struct Row { bool fused; int threads; double sim_rate_per_thread, wall_rate, iters_per_s, flops_rate; };
     std::vector<Row> rows;
+    // the fused reward kernels (dense_kernels.hpp, where built) and, for comparison, Eigen's products alone
+    std::vector<bool> kernel_settings{ens.uses_kernels()};
+    if (ens.uses_kernels()) kernel_settings.push_back(false);
+    for (bool fused : kernel_settings)
     for (int threads : {1, 2}) {
+      ens.set_use_kernels(fused);
       hsbc::MppiPlanner planner(task, threads);
       hsbc::RolloutRequest req;
       req.ensemble = &ens;
@@ -62,7 +68,7 @@ int main(int argc, char** argv) {
       const double wall = std::chrono::duration<double>(Clock::now() - t1).count();
       const auto& c = planner.counters();
       const double flops = 2.0 * ens.macs_per_state() * ens.members() * c.reward_states;
-      rows.push_back({threads, c.sim_steps / c.sim_seconds, c.sim_steps / c.wall_seconds, steps / wall,
+      rows.push_back({fused, threads, c.sim_steps / c.sim_seconds, c.sim_steps / c.wall_seconds, steps / wall,
                       flops / c.reward_seconds});
     }
     // 3. plain Eigen float GEMM of the size the planner evaluates per chunk (64x64 by 64 x chunk*H), one thread
@@ -85,13 +91,15 @@ int main(int argc, char** argv) {
        << ", ensemble M=16 (d=" << task->feature_dim() << "), " << steps << " control steps; command: `hsbc_bench_mppi task="
        << spec.name << " steps=" << steps << "`\n\n"
        << "raw mj_step rate (1 thread): " << static_cast<long long>(raw_rate) << " steps/s\n\n"
-       << "| threads | sim steps/s per thread inside MPPI | % of raw | sim steps/s wall (all threads) | speed-up | "
-          "reward GFLOP/s per thread | % of plain GEMM |\n|---|---|---|---|---|---|---|\n";
+       << "| reward products | threads | control steps/s | sim steps/s per thread inside MPPI | % of raw | sim steps/s wall "
+          "(all threads) | speed-up | reward GFLOP/s per thread | % of plain GEMM |\n|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& r : rows) {
-      char buf[256];
-      std::snprintf(buf, sizeof buf, "| %d | %.0f | %.0f %% | %.0f | %.2fx | %.1f | %.0f %% |\n", r.threads,
-                    r.sim_rate_per_thread, 100 * r.sim_rate_per_thread / raw_rate, r.wall_rate,
-                    r.iters_per_s / rows[0].iters_per_s, r.flops_rate / 1e9, 100 * r.flops_rate / gemm);
+      const Row& one = r.fused == rows[0].fused ? rows[0] : rows[2];  // the 1-thread row of the same products
+      char buf[320];
+      std::snprintf(buf, sizeof buf, "| %s | %d | %.1f | %.0f | %.0f %% | %.0f | %.2fx | %.1f | %.0f %% |\n",
+                    r.fused ? "fused kernels" : "Eigen", r.threads, r.iters_per_s, r.sim_rate_per_thread,
+                    100 * r.sim_rate_per_thread / raw_rate, r.wall_rate, r.iters_per_s / one.iters_per_s,
+                    r.flops_rate / 1e9, 100 * r.flops_rate / gemm);
       md << buf;
     }
     char buf[200];

@@ -11,7 +11,8 @@
 //   history=session save=DIR also writes, for every measured round, DIR/pairs_<P>/: the labels up to that round
 //     (preferences.log, the dataset format), the ensemble before its update (ensemble_before.txt) and state.txt
 //     (config, seed, gamma, round, task if given). history=saved from=DIR/pairs_<P> then times that one update
-//     again in seconds, with any trainer arguments or variant=, without replaying the session (same members).
+//     again in seconds, with any trainer arguments or variant=, without replaying the session (same members);
+//     eigen=1 also times it with Eigen's products in place of the fused reward kernels (the same steps and members).
 #include <algorithm>
 #include <cmath>
 #include <chrono>
@@ -188,9 +189,15 @@ int saved_history(std::map<std::string, std::string>& a) {
   learner.mutable_ensemble() = before;
   learner.add_batch(batches.rbegin()->second);
   // Copies of the learner before its update, made only for the trainers asked for (a learner holds every label).
-  std::optional<hsbc::HsbcLearner> alt, ref;
+  std::optional<hsbc::HsbcLearner> alt, ref, eig;
   if (!a["variant"].empty()) alt.emplace(learner);
   if (a["full"] == "1") ref.emplace(learner);
+  if (a["eigen"] == "1") {
+    if (!learner.ensemble().uses_kernels())
+      throw std::invalid_argument("eigen: this build has no fused reward kernels to compare with (Eigen only already)");
+    eig.emplace(learner);
+    eig->mutable_ensemble().set_use_kernels(false);
+  }
   auto timed = [&](hsbc::HsbcLearner& l, const char* name) {
     const TimedUpdate u = timed_update(l, round);
     std::printf("| %s | %zu | %.3f | %d | %d |\n", name, l.labels().size(), u.seconds, u.stats.steps_run,
@@ -200,6 +207,7 @@ int saved_history(std::map<std::string, std::string>& a) {
               "(all members) | survivors |\n|---|---|---|---|---|\n",
               dir.c_str(), round, static_cast<int>(learner.states().cols()), cfg.threads, trainer_overrides(a).c_str());
   timed(learner, "early stopping");
+  if (eig) timed(*eig, "early stopping, Eigen's products only");
   if (alt) {
     apply_variant(a["variant"], alt->mutable_settings());
     timed(*alt, ("variant " + a["variant"]).c_str());
@@ -309,8 +317,8 @@ int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", ""}, {"threads", "2"}, {"full", "1"}, {"out", ""},
                                        {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"},
                                        {"history", "session"}, {"config", ""}, {"seed", "1"}, {"gamma", ""}, {"variant", ""},
-                                       {"save", ""}, {"from", ""}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random|saved] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [save=DIR] [from=DIR] [out=FILE]")) return 2;
+                                       {"save", ""}, {"from", ""}, {"eigen", "0"}};
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random|saved] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [save=DIR] [from=DIR] [eigen=0|1] [out=FILE]")) return 2;
   if (a["history"] != "session" && a["history"] != "random" && a["history"] != "saved") {
     std::cerr << "hsbc_bench_train: history must be session, random or saved, not '" << a["history"] << "'\n";
     return 2;

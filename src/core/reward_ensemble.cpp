@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "hsbc_alignment/core/dense_kernels.hpp"
 #include "hsbc_alignment/core/rng.hpp"
 
 namespace hsbc {
@@ -74,6 +75,12 @@ RewardEnsemble::RewardEnsemble(int members, int input_dim, uint64_t seed, int hi
   }
 }
 
+bool RewardEnsemble::uses_kernels() const {
+  return use_kernels_ && hidden_ == kernels::kRows && kernels::available();
+}
+
+bool RewardEnsemble::fused(int n) const { return n >= 2 && uses_kernels(); }
+
 double RewardEnsemble::macs_per_state() const {
   return static_cast<double>(hidden_) * input_dim_ + 2.0 * hidden_ * hidden_ + hidden_;
 }
@@ -88,12 +95,18 @@ void RewardEnsemble::forward(int m, const Eigen::Ref<const MatrixXf>& x, MlpWork
   auto a1 = ws.a1.leftCols(n);
   auto a2 = ws.a2.leftCols(n);
   auto a3 = ws.a3.leftCols(n);
-  a1.noalias() = W1 * x;
-  a1 = (a1.colwise() + b1).cwiseMax(0.f);
-  a2.noalias() = W2 * a1;
-  a2 = (a2.colwise() + b2).cwiseMax(0.f);
-  a3.noalias() = W3 * a2;
-  a3 = (a3.colwise() + b3).cwiseMax(0.f);
+  if (fused(n)) {  // the same bits as the Eigen expressions below (see dense_kernels.hpp)
+    kernels::relu_layer(W1.data(), b1.data(), input_dim_, x.data(), static_cast<int>(x.outerStride()), n, a1.data());
+    kernels::relu_layer(W2.data(), b2.data(), hidden_, a1.data(), hidden_, n, a2.data());
+    kernels::relu_layer(W3.data(), b3.data(), hidden_, a2.data(), hidden_, n, a3.data());
+  } else {
+    a1.noalias() = W1 * x;
+    a1 = (a1.colwise() + b1).cwiseMax(0.f);
+    a2.noalias() = W2 * a1;
+    a2 = (a2.colwise() + b2).cwiseMax(0.f);
+    a3.noalias() = W3 * a2;
+    a3 = (a3.colwise() + b3).cwiseMax(0.f);
+  }
   ws.out.noalias() = w4.transpose() * a3;
   const float b4 = p[L.b4];
   ws.out = (ws.out.array() + b4).tanh();
@@ -122,15 +135,27 @@ void RewardEnsemble::backward(int m, const Eigen::Ref<const MatrixXf>& x,
   grad[L.b4] += ws.dz4.sum();
   d3.noalias() = w4 * ws.dz4;
   d3 = (a3.array() > 0.f).select(d3, 0.f);
-  gW3.noalias() += d3 * a2.transpose();
+  const bool fast = fused(n);
+  if (!fast || !kernels::add_product_bt(d3.data(), a2.data(), hidden_, hidden_, n, gW3.data()))
+    gW3.noalias() += d3 * a2.transpose();
   gb3 += d3.rowwise().sum();
-  d2.noalias() = W3.transpose() * d3;
-  d2 = (a2.array() > 0.f).select(d2, 0.f);
-  gW2.noalias() += d2 * a1.transpose();
+  // d_below = (a_below > 0) ? W^T d_above : 0
+  auto back = [&](const MapCM& W, const auto& d_above, const auto& a_below, auto& d_below) {
+    if (fast) {
+      ws.wt = W.transpose();
+      kernels::masked_layer(ws.wt.data(), d_above.data(), a_below.data(), n, d_below.data());
+    } else {
+      d_below.noalias() = W.transpose() * d_above;
+      d_below = (a_below.array() > 0.f).select(d_below, 0.f);
+    }
+  };
+  back(W3, d3, a2, d2);
+  if (!fast || !kernels::add_product_bt(d2.data(), a1.data(), hidden_, hidden_, n, gW2.data()))
+    gW2.noalias() += d2 * a1.transpose();
   gb2 += d2.rowwise().sum();
-  d1.noalias() = W2.transpose() * d2;
-  d1 = (a1.array() > 0.f).select(d1, 0.f);
-  gW1.noalias() += d1 * x.transpose();
+  back(W2, d2, a1, d1);
+  if (!fast || !kernels::add_product_bt(d1.data(), x.data(), static_cast<int>(x.outerStride()), input_dim_, n, gW1.data()))
+    gW1.noalias() += d1 * x.transpose();
   gb1 += d1.rowwise().sum();
 }
 

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 
@@ -117,6 +118,67 @@ TEST(RewardEnsemble, AWorkspaceReusedAcrossPassSizesGivesTheSameRewardsAndGradie
   e.backward(1, small, csmall, reused, g_reused.data());
   EXPECT_EQ(g_reused, g_fresh);
   EXPECT_THROW(e.backward(1, small, cbig, reused, g_reused.data()), std::invalid_argument);
+}
+
+namespace {
+bool same_bits(const float* a, const float* b, size_t n) { return std::memcmp(a, b, n * sizeof(float)) == 0; }
+}  // namespace
+
+TEST(RewardEnsemble, FusedKernelsGiveEigensBitsInEveryPass) {
+  // The fused 64-wide kernels (dense_kernels.hpp) replace Eigen's products in forward() and backward(): every
+  // activation, reward and gradient must be bit for bit what the Eigen expressions give, for every column count (the
+  // last n % 4 columns and a single column take other paths in Eigen) and input width, and for inputs that are a
+  // block of a larger matrix (column stride > d). Otherwise sessions would change with the build.
+  RewardEnsemble probe(2, 6, 1);
+  if (!probe.uses_kernels()) GTEST_SKIP() << "this build has no fused kernels (no AVX-512): Eigen only";
+  int compared = 0;
+  for (int d : {1, 6, 7, 8, 23, 74}) {
+    RewardEnsemble fast(2, d, 100 + d), eigen = fast;
+    eigen.set_use_kernels(false);
+    ASSERT_FALSE(eigen.uses_kernels());
+    for (int n : {1, 2, 3, 4, 5, 7, 8, 9, 15, 16, 17, 63, 64, 65, 319, 320, 321, 322, 323, 1001, 2197, 8838}) {
+      const MatrixXf big = random_inputs(d + 3, n, 7 * n + d);
+      const MatrixXf dense = big.topRows(d);
+      Eigen::Matrix<float, 1, Eigen::Dynamic> c(1, n);
+      for (int i = 0; i < n; ++i) c[i] = 0.01f * static_cast<float>(i % 13 - 6);
+      auto compare = [&](const Eigen::Ref<const MatrixXf>& x, const char* what) {
+        if (n >= 2) ASSERT_EQ(x.outerStride(), what[0] == 's' ? d + 3 : d);
+        MlpWorkspace wf, we;
+        AlignedFloats gf(fast.num_params(), 0.f), ge(fast.num_params(), 0.f);
+        fast.forward(1, x, wf);
+        eigen.forward(1, x, we);
+        const size_t hn = static_cast<size_t>(64) * n;
+        ASSERT_TRUE(same_bits(wf.a1.data(), we.a1.data(), hn)) << "a1, d " << d << " n " << n << ' ' << what;
+        ASSERT_TRUE(same_bits(wf.a2.data(), we.a2.data(), hn)) << "a2, d " << d << " n " << n << ' ' << what;
+        ASSERT_TRUE(same_bits(wf.a3.data(), we.a3.data(), hn)) << "a3, d " << d << " n " << n << ' ' << what;
+        ASSERT_TRUE(same_bits(wf.out.data(), we.out.data(), n)) << "rewards, d " << d << " n " << n << ' ' << what;
+        fast.backward(1, x, c, wf, gf.data());
+        eigen.backward(1, x, c, we, ge.data());
+        ASSERT_TRUE(same_bits(wf.d2.data(), we.d2.data(), hn)) << "d2, d " << d << " n " << n << ' ' << what;
+        ASSERT_TRUE(same_bits(wf.d1.data(), we.d1.data(), hn)) << "d1, d " << d << " n " << n << ' ' << what;
+        ASSERT_TRUE(same_bits(gf.data(), ge.data(), gf.size())) << "gradient, d " << d << " n " << n << ' ' << what;
+        ++compared;
+      };
+      compare(dense, "dense");
+      compare(big.topRows(d), "strided");
+    }
+    std::vector<float> mf(300), me(300);
+    const MatrixXf x = random_inputs(d, 300, 5);
+    MlpWorkspace wf, we;
+    fast.forward_mean(x, wf, mf.data());
+    eigen.forward_mean(x, we, me.data());
+    EXPECT_TRUE(same_bits(mf.data(), me.data(), 300)) << "ensemble mean, d " << d;
+  }
+  EXPECT_EQ(compared, 6 * 22 * 2);
+}
+
+TEST(RewardEnsemble, OtherHiddenWidthsUseEigen) {
+  RewardEnsemble e(2, 6, 3, 32);
+  EXPECT_FALSE(e.uses_kernels()) << "the kernels are 64 rows wide";
+  MlpWorkspace ws;
+  const MatrixXf x = random_inputs(6, 50, 2);
+  e.forward(0, x, ws);
+  for (int i = 0; i < 50; ++i) EXPECT_TRUE(std::isfinite(ws.out[i]));
 }
 
 TEST(Adam, FirstStepMovesByLearningRateAgainstTheGradient) {

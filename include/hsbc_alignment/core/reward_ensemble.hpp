@@ -28,6 +28,7 @@ struct MlpWorkspace {
   MatrixXf d1, d2, d3;  // back-propagated errors, h x capacity
   Eigen::Matrix<float, 1, Eigen::Dynamic> out;  // tanh outputs, 1 x n
   Eigen::Matrix<float, 1, Eigen::Dynamic> dz4;  // 1 x n
+  MatrixXf wt;                                  // a transposed weight matrix (backward, fused kernels)
   /// Makes room for a pass over n columns (out is resized to exactly n).
   void resize(int hidden, int n);
 };
@@ -67,8 +68,15 @@ class RewardEnsemble {
   /// Multiply-adds of one forward pass for one state and one member (for FLOP accounting).
   double macs_per_state() const;
 
+  /// Whether forward() and backward() use the fused 64-wide kernels (dense_kernels.hpp) where this build has them
+  /// (default) or Eigen's products only. Both give the same bits; the switch is for tests and benchmarks.
+  void set_use_kernels(bool on) { use_kernels_ = on; }
+  bool uses_kernels() const;
+
  private:
+  bool fused(int n) const;
   int members_ = 0, input_dim_ = 0, hidden_ = 0, num_params_ = 0, stride_ = 0;
+  bool use_kernels_ = true;
   AlignedFloats params_;
 };
 
