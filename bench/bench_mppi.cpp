@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
     for (const auto& r : rows) {
       const Row& one = r.fused == rows[0].fused ? rows[0] : rows[2];  // the 1-thread row of the same products
       char buf[320];
-      std::snprintf(buf, sizeof buf, "| %s | %d | %.1f | %.0f | %.0f %% | %.0f | %.2fx | %.1f | %.0f %% |\n",
+      std::snprintf(buf, sizeof buf, "| %s | %d | %.2f | %.0f | %.0f %% | %.0f | %.2fx | %.1f | %.0f %% |\n",
                     r.fused ? "fused kernels" : "Eigen", r.threads, r.iters_per_s, r.sim_rate_per_thread,
                     100 * r.sim_rate_per_thread / raw_rate, r.wall_rate, r.iters_per_s / one.iters_per_s,
                     r.flops_rate / 1e9, 100 * r.flops_rate / gemm);
