@@ -1,11 +1,17 @@
 #include "hsbc_alignment/core/dense_kernels.hpp"
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <stdexcept>
 #include <string>
 
-#if defined(__AVX512F__)
-#include <Eigen/Core>
+// The kernels reproduce the summation order of Eigen 3.4's AVX-512 float kernel: built only where Eigen itself
+// vectorises with AVX-512 and is that version (elsewhere Eigen's own products run, and give Eigen's bits).
+#if defined(EIGEN_VECTORIZE_AVX512) && EIGEN_WORLD_VERSION == 3 && EIGEN_MAJOR_VERSION == 4
+#define HSBC_FUSED_KERNELS 1
+#endif
+
+#if HSBC_FUSED_KERNELS
 #include <algorithm>
 #include <immintrin.h>
 // GCC 12's _mm512_max_ps passes _mm512_undefined_ps() as its unused merge source, which -Wmaybe-uninitialized
@@ -18,7 +24,7 @@
 namespace hsbc {
 namespace kernels {
 
-#if defined(__AVX512F__)
+#if HSBC_FUSED_KERNELS
 
 bool available() { return true; }
 
@@ -132,16 +138,16 @@ bool add_product_bt(const float* A, const float* B, int ldb, int cols, int depth
   return true;
 }
 
-#else  // no AVX-512: callers use Eigen
+#else  // no AVX-512 (or another Eigen): callers use Eigen
 
 bool available() { return false; }
 
 void relu_layer(const float*, const float*, int, const float*, int, int, float*) {
-  throw std::logic_error("kernels::relu_layer: not built (no AVX-512); check kernels::available()");
+  throw std::logic_error("kernels::relu_layer: not built (no AVX-512 or not Eigen 3.4); check kernels::available()");
 }
 
 void masked_layer(const float*, const float*, const float*, int, float*) {
-  throw std::logic_error("kernels::masked_layer: not built (no AVX-512); check kernels::available()");
+  throw std::logic_error("kernels::masked_layer: not built (no AVX-512 or not Eigen 3.4); check kernels::available()");
 }
 
 bool add_product_bt(const float*, const float*, int, int, int, float*) { return false; }

@@ -10,8 +10,8 @@
 // in the order Eigen's block-panel kernel sums it (one fused multiply-add chain over k; for rows 48-63 of the
 // columns that fill whole groups of 4, the even and the odd k in two chains added at the end, as its one-packet
 // micro-kernel does). test_reward_ensemble checks the equality over many column counts, so a session gives the same
-// results, bit for bit, with or without them. Built only where the compiler targets AVX-512 (HSBC_NATIVE on a CPU
-// that has it); available() says so, and callers otherwise use Eigen.
+// results, bit for bit, with or without them. Built only where Eigen 3.4 vectorises with AVX-512 (HSBC_NATIVE on a
+// CPU that has it); available() says so, and callers otherwise use Eigen.
 namespace hsbc {
 namespace kernels {
 
