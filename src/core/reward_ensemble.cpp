@@ -136,8 +136,13 @@ void RewardEnsemble::backward(int m, const Eigen::Ref<const MatrixXf>& x,
   d3.noalias() = w4 * ws.dz4;
   d3 = (a3.array() > 0.f).select(d3, 0.f);
   const bool fast = fused(n);
-  if (!fast || !kernels::add_product_bt(d3.data(), a2.data(), hidden_, hidden_, n, gW3.data()))
-    gW3.noalias() += d3 * a2.transpose();
+  // g += d a^T, a's columns the layer's inputs (h x n activations, or x: d x n with its own column stride)
+  auto add_grad = [&](const auto& d, const auto& a, MapM& g) {
+    if (!fast || !kernels::add_product_bt(d.data(), a.data(), static_cast<int>(a.outerStride()),
+                                          static_cast<int>(a.rows()), n, g.data()))
+      g.noalias() += d * a.transpose();
+  };
+  add_grad(d3, a2, gW3);
   gb3 += d3.rowwise().sum();
   // d_below = (a_below > 0) ? W^T d_above : 0
   auto back = [&](const MapCM& W, const auto& d_above, const auto& a_below, auto& d_below) {
@@ -150,12 +155,10 @@ void RewardEnsemble::backward(int m, const Eigen::Ref<const MatrixXf>& x,
     }
   };
   back(W3, d3, a2, d2);
-  if (!fast || !kernels::add_product_bt(d2.data(), a1.data(), hidden_, hidden_, n, gW2.data()))
-    gW2.noalias() += d2 * a1.transpose();
+  add_grad(d2, a1, gW2);
   gb2 += d2.rowwise().sum();
   back(W2, d2, a1, d1);
-  if (!fast || !kernels::add_product_bt(d1.data(), x.data(), static_cast<int>(x.outerStride()), input_dim_, n, gW1.data()))
-    gW1.noalias() += d1 * x.transpose();
+  add_grad(d1, x, gW1);
   gb1 += d1.rowwise().sum();
 }
 
