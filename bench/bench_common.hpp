@@ -21,13 +21,18 @@ inline std::string run_cmd(const char* cmd) {
 }
 
 inline std::string machine() {
+  // A VM may name every CPU generation alike ("AMD EPYC"), so the family and model numbers follow the name: they
+  // tell e.g. a Zen 4 (family 25) from a Zen 5 (family 26), whose speeds and rounding differ.
   std::ifstream f("/proc/cpuinfo");
-  std::string line, model = "unknown CPU";
-  while (std::getline(f, line))
-    if (line.rfind("model name", 0) == 0) {
-      model = line.substr(line.find(':') + 2);
-      break;
-    }
+  std::string line, model = "unknown CPU", family, number;
+  auto value = [&]() { return line.substr(line.find(':') + 2); };
+  while (std::getline(f, line)) {  // the first processor's block holds all three
+    if (line.rfind("model name", 0) == 0) model = value();
+    else if (line.rfind("cpu family", 0) == 0) family = value();
+    else if (line.rfind("model", 0) == 0 && line.find("name") == std::string::npos) number = value();
+    if (model != "unknown CPU" && !family.empty() && !number.empty()) break;
+  }
+  if (!family.empty()) model += " (family " + family + ", model " + number + ")";
   return model + ", " + std::to_string(std::thread::hardware_concurrency()) + " hardware threads";
 }
 

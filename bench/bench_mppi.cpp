@@ -1,8 +1,9 @@
 // MPPI benchmark: simulation rate inside MPPI at 1 and 2 threads against the raw mj_step rate of the same model,
 // and the reward evaluation's FLOP rate against a plain Eigen matrix product of the same size; with the fused reward
 // kernels (where built) and with Eigen's products alone.
-//   hsbc_bench_mppi [task=cartpole] [steps=20] [out=bench/results/mppi_<task>.md]
+//   hsbc_bench_mppi [task=cartpole] [steps=20] [repeats=5] [out=bench/results/mppi_<task>.md]
 #include <Eigen/Core>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -16,13 +17,16 @@
 using Clock = std::chrono::steady_clock;
 
 int main(int argc, char** argv) {
-  std::map<std::string, std::string> a{{"task", "cartpole"}, {"steps", "20"}, {"out", ""}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_mppi [task=NAME] [steps=N] [out=FILE]")) return 2;
+  std::map<std::string, std::string> a{{"task", "cartpole"}, {"steps", "20"}, {"repeats", "5"}, {"out", ""}};
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_mppi [task=NAME] [steps=N] [repeats=R] [out=FILE]")) return 2;
   try {
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
     auto task = std::make_shared<const hsbc::Task>(spec);
     const int steps = std::stoi(a["steps"]);
     const std::string out = a["out"].empty() ? "bench/results/mppi_" + spec.name + ".md" : a["out"];
+
+    const int repeats = std::stoi(a["repeats"]);
+    if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
 
     // 1. raw mj_step rate, one thread, from the task's start state with random controls
     auto d = task->make_data();
@@ -31,30 +35,35 @@ int main(int argc, char** argv) {
     const mjModel* m = task->model();
     for (int i = 0; i < 1000; ++i) mj_step(m, d.get());
     long long raw_n = 0;
-    double raw_s = 0;
-    const auto t0 = Clock::now();
-    while (raw_s < 1.5) {  // blocks of 1000 steps for 1.5 s; a fresh start state every 500 steps
-      for (int i = 0; i < 1000; ++i, ++raw_n) {
-        if (raw_n % 500 == 0) task->reset(d.get(), rng);
-        if (raw_n % 10 == 0)
-          for (int k = 0; k < m->nu; ++k) d->ctrl[k] = rng.uniform(-1, 1);
-        mj_step(m, d.get());
+    auto raw_rate = [&](double seconds) {  // blocks of 1000 steps; a fresh start state every 500 steps
+      long long n = 0;
+      double s = 0;
+      const auto t0 = Clock::now();
+      while (s < seconds) {
+        for (int i = 0; i < 1000; ++i, ++n, ++raw_n) {
+          if (raw_n % 500 == 0) task->reset(d.get(), rng);
+          if (raw_n % 10 == 0)
+            for (int k = 0; k < m->nu; ++k) d->ctrl[k] = rng.uniform(-1, 1);
+          mj_step(m, d.get());
+        }
+        s = std::chrono::duration<double>(Clock::now() - t0).count();
       }
-      raw_s = std::chrono::duration<double>(Clock::now() - t0).count();
-    }
-    const double raw_rate = raw_n / raw_s;
+      return n / s;
+    };
 
     // 2. MPPI on a 16-member ensemble at 1 and 2 threads (training settings)
     hsbc::RewardEnsemble ens(16, task->feature_dim(), 7);
-    struct Row { bool fused; int threads; double sim_rate_per_thread, wall_rate, iters_per_s, flops_rate; };
+    struct Sample { double sim_rate_per_thread, wall_rate, iters_per_s, flops_rate; };
+    struct Row { bool fused; int threads; std::vector<Sample> runs; };
     std::vector<Row> rows;
     // the fused reward kernels (dense_kernels.hpp, where built) and, for comparison, Eigen's products alone
     std::vector<bool> kernel_settings{ens.uses_kernels()};
     if (ens.uses_kernels()) kernel_settings.push_back(false);
     for (bool fused : kernel_settings)
-    for (int threads : {1, 2}) {
-      ens.set_use_kernels(fused);
-      hsbc::MppiPlanner planner(task, threads);
+      for (int threads : {1, 2}) rows.push_back({fused, threads, {}});
+    auto mppi = [&](Row& row) {
+      ens.set_use_kernels(row.fused);
+      hsbc::MppiPlanner planner(task, row.threads);
       hsbc::RolloutRequest req;
       req.ensemble = &ens;
       req.mppi = spec.train_mppi;
@@ -68,43 +77,81 @@ int main(int argc, char** argv) {
       const double wall = std::chrono::duration<double>(Clock::now() - t1).count();
       const auto& c = planner.counters();
       const double flops = 2.0 * ens.macs_per_state() * ens.members() * c.reward_states;
-      rows.push_back({fused, threads, c.sim_steps / c.sim_seconds, c.sim_steps / c.wall_seconds, steps / wall,
-                      flops / c.reward_seconds});
-    }
+      row.runs.push_back({c.sim_steps / c.sim_seconds, c.sim_steps / c.wall_seconds, steps / wall, flops / c.reward_seconds});
+    };
     // 3. plain Eigen float GEMM of the size the planner evaluates per chunk (64x64 by 64 x chunk*H), one thread
     const int h = ens.hidden();
     const int cols = spec.train_mppi.samples_per_chunk * spec.train_mppi.horizon;
     Eigen::MatrixXf W = Eigen::MatrixXf::Random(h, h), X = Eigen::MatrixXf::Random(h, cols), Y(h, cols);
     const int reps = std::max(50, static_cast<int>(2e9 / (2.0 * h * h * cols)));
-    for (int i = 0; i < 5; ++i) Y.noalias() = W * X;
-    auto t2 = Clock::now();
-    for (int i = 0; i < reps; ++i) {
-      Y.noalias() = W * X;
-      X(0, 0) += Y(0, 0) * 1e-9f;
+    auto gemm_rate = [&]() {
+      for (int i = 0; i < 5; ++i) Y.noalias() = W * X;
+      const auto t2 = Clock::now();
+      for (int i = 0; i < reps; ++i) {
+        Y.noalias() = W * X;
+        X(0, 0) += Y(0, 0) * 1e-9f;
+      }
+      return 2.0 * h * h * cols * reps / std::chrono::duration<double>(Clock::now() - t2).count();
+    };
+    // A VM's speed can drift by tens of percent within seconds, so every quantity is measured `repeats` times,
+    // interleaved (raw rate, each MPPI row, GEMM; again), and each ratio is taken within one repeat, where its two
+    // measurements ran next to each other; the table gives the medians and, for the ratios, their range.
+    std::vector<double> raw, gemm;
+    for (int r = 0; r < repeats; ++r) {
+      raw.push_back(raw_rate(r == 0 ? 1.5 : 0.75));
+      for (auto& row : rows) mppi(row);
+      gemm.push_back(gemm_rate());
     }
-    const double gemm = 2.0 * h * h * cols * reps / std::chrono::duration<double>(Clock::now() - t2).count();
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      const size_t n = v.size();
+      return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    };
+    auto range = [](const std::vector<double>& v, double scale, const char* fmt) {
+      if (v.size() < 2) return std::string();
+      char b[64];
+      std::snprintf(b, sizeof b, fmt, scale * *std::min_element(v.begin(), v.end()),
+                    scale * *std::max_element(v.begin(), v.end()));
+      return std::string(b);
+    };
 
     std::ostringstream md;
     md << "# MPPI benchmark: " << spec.name << "\n\n"
        << "commit " << hsbc_bench::commit() << ", " << hsbc_bench::today() << ", " << hsbc_bench::machine() << "\n\n"
        << "K=" << spec.train_mppi.samples << " H=" << spec.train_mppi.horizon << " frame_skip=" << spec.frame_skip
        << ", ensemble M=16 (d=" << task->feature_dim() << "), " << steps << " control steps; command: `hsbc_bench_mppi task="
-       << spec.name << " steps=" << steps << "`\n\n"
-       << "raw mj_step rate (1 thread): " << static_cast<long long>(raw_rate) << " steps/s\n\n"
+       << spec.name << " steps=" << steps << " repeats=" << repeats << "`\n\n"
+       << "raw mj_step rate (1 thread): " << static_cast<long long>(median(raw)) << " steps/s"
+       << range(raw, 1.0, " (%.0f to %.0f over the repeats)") << "\n\n"
+       << repeats << " repeat" << (repeats > 1 ? "s" : "")
+       << ", interleaved; medians, and in brackets the range of each ratio over the repeats (a ratio compares two "
+          "measurements of the same repeat)\n\n"
        << "| reward products | threads | control steps/s | sim steps/s per thread inside MPPI | % of raw | sim steps/s wall "
           "(all threads) | speed-up | reward GFLOP/s per thread | % of plain GEMM |\n|---|---|---|---|---|---|---|---|---|\n";
-    for (const auto& r : rows) {
-      const Row& one = r.fused == rows[0].fused ? rows[0] : rows[2];  // the 1-thread row of the same products
-      char buf[320];
-      std::snprintf(buf, sizeof buf, "| %s | %d | %.2f | %.0f | %.0f %% | %.0f | %.2fx | %.1f | %.0f %% |\n",
-                    r.fused ? "fused kernels" : "Eigen", r.threads, r.iters_per_s, r.sim_rate_per_thread,
-                    100 * r.sim_rate_per_thread / raw_rate, r.wall_rate, r.iters_per_s / one.iters_per_s,
-                    r.flops_rate / 1e9, 100 * r.flops_rate / gemm);
+    for (const auto& row : rows) {
+      const Row& one = row.fused == rows[0].fused ? rows[0] : rows[2];  // the 1-thread row of the same products
+      std::vector<double> iters, sim, wall, flops, of_raw, speedup, of_gemm;
+      for (int r = 0; r < repeats; ++r) {
+        const Sample& x = row.runs[r];
+        iters.push_back(x.iters_per_s);
+        sim.push_back(x.sim_rate_per_thread);
+        wall.push_back(x.wall_rate);
+        flops.push_back(x.flops_rate);
+        of_raw.push_back(x.sim_rate_per_thread / raw[r]);
+        speedup.push_back(x.iters_per_s / one.runs[r].iters_per_s);
+        of_gemm.push_back(x.flops_rate / gemm[r]);
+      }
+      char buf[480];
+      std::snprintf(buf, sizeof buf, "| %s | %d | %.2f | %.0f | %.0f %%%s | %.0f | %.2fx%s | %.1f | %.0f %%%s |\n",
+                    row.fused ? "fused kernels" : "Eigen", row.threads, median(iters), median(sim), 100 * median(of_raw),
+                    range(of_raw, 100, " (%.0f-%.0f)").c_str(), median(wall), median(speedup),
+                    row.threads == 1 ? "" : range(speedup, 1, " (%.2f-%.2f)").c_str(), median(flops) / 1e9,
+                    100 * median(of_gemm), range(of_gemm, 100, " (%.0f-%.0f)").c_str());
       md << buf;
     }
-    char buf[200];
-    std::snprintf(buf, sizeof buf, "\nplain Eigen float GEMM %dx%d by %dx%d (1 thread): %.1f GFLOP/s\n", h, h, h, cols,
-                  gemm / 1e9);
+    char buf[240];
+    std::snprintf(buf, sizeof buf, "\nplain Eigen float GEMM %dx%d by %dx%d (1 thread): %.1f GFLOP/s%s\n", h, h, h, cols,
+                  median(gemm) / 1e9, range(gemm, 1e-9, " (%.1f to %.1f)").c_str());
     md << buf;
     std::cout << md.str();
     std::ofstream(out) << md.str();

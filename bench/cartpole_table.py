@@ -57,13 +57,15 @@ def session_args(method, e, seed, outdir, threads, extra=()):
 
 
 def machine():
+    # the family and model numbers too: a VM may name every generation alike ("AMD EPYC"), and a Zen 4 (family 25)
+    # and a Zen 5 (family 26) differ in speed and in rounding (their sessions are not the same bit for bit)
     model = "unknown CPU"
     try:
         with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
+            first = f.read().split("\n\n")[0]
+        info = dict((k.strip(), v.strip()) for k, v in (l.split(":", 1) for l in first.splitlines() if ":" in l))
+        model = "%s (family %s, model %s)" % (info.get("model name", "unknown CPU"), info.get("cpu family", "?"),
+                                              info.get("model", "?"))
     except OSError:
         pass
     return "%s, %d hardware threads, %s" % (model, os.cpu_count(), platform.platform())
