@@ -34,6 +34,15 @@ struct Layout {
     total = b4 + 1;
   }
 };
+// Eigen splits a product's depth into blocks sized from the caches it finds on the CPU at run time, and adds the
+// blocks' partial sums in turn: the same binary then rounds the gradients' sums over states differently on CPUs
+// with other caches (32 KiB of L1 data gives blocks of 592 states for 8,838 states, 48 KiB 888). Fixed sizes, set
+// before main() runs, make a seed's session the same on such machines; the fused kernels ask Eigen for the same
+// blocking (dense_kernels.cpp). The values are a Zen 4's (32 KiB L1 data, 1 MiB L2, 32 MiB L3).
+const bool kFixedProductBlocking = [] {
+  Eigen::setCpuCacheSizes(kProductL1Bytes, kProductL2Bytes, kProductL3Bytes);
+  return true;
+}();
 }  // namespace
 
 void MlpWorkspace::resize(int hidden, int n) {

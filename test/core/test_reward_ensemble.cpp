@@ -172,6 +172,18 @@ TEST(RewardEnsemble, FusedKernelsGiveEigensBitsInEveryPass) {
   EXPECT_EQ(compared, 6 * 22 * 2);
 }
 
+// Eigen blocks its products for the fixed cache sizes the core sets when it is loaded, not for this CPU's caches
+// (which Eigen would otherwise query): the gradients' sums over states then split into the same blocks, added in
+// the same order, on every CPU, and a seed gives the same session on a Zen 4 (32 KiB L1 data) and a Zen 5 (48 KiB).
+TEST(RewardEnsemble, ProductBlockingDoesNotDependOnTheCpu) {
+  EXPECT_EQ(Eigen::l1CacheSize(), kProductL1Bytes);
+  EXPECT_EQ(Eigen::l2CacheSize(), kProductL2Bytes);
+  EXPECT_EQ(Eigen::l3CacheSize(), kProductL3Bytes);
+  Eigen::Index k = 8838, m = 64, n = 64;  // a gradient product: 64 x 64 += (64 x 8838) (8838 x 64)
+  Eigen::internal::computeProductBlockingSizes<float, float, 1, Eigen::Index>(k, m, n, 1);
+  EXPECT_EQ(k, 592) << "the depth block of the gradient over 8,838 states";
+}
+
 TEST(RewardEnsemble, OtherHiddenWidthsUseEigen) {
   RewardEnsemble e(2, 6, 3, 32);
   EXPECT_FALSE(e.uses_kernels()) << "the kernels are 64 rows wide";

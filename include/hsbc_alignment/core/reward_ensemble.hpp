@@ -19,6 +19,13 @@ using VectorXf = Eigen::Matrix<float, Eigen::Dynamic, 1>;
 /// never depend on where a buffer happens to be allocated (and so on which thread allocated it).
 using AlignedFloats = std::vector<float, Eigen::aligned_allocator<float>>;
 
+/// The cache sizes Eigen is told to block its products for, whatever the CPU has (set when the core library is
+/// loaded): Eigen's blocking decides the order in which long sums are added, so fixing it makes results the same
+/// on CPUs with different caches.
+constexpr std::ptrdiff_t kProductL1Bytes = 32 * 1024;
+constexpr std::ptrdiff_t kProductL2Bytes = 1024 * 1024;
+constexpr std::ptrdiff_t kProductL3Bytes = 32 * 1024 * 1024;
+
 /// Scratch buffers for one thread; reuse it to avoid allocations in hot loops. The h x n buffers only grow (a pass
 /// over n columns uses their first n): a workspace that alternates between passes of different sizes (a trainer's
 /// full checks and its smaller steps) would otherwise free and map megabytes on every pass, and the page faults of
