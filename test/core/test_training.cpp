@@ -84,9 +84,10 @@ TEST(Training, EarlyStoppingLeavesTheSameMembersMeetingTheCutsAsTheFullVersion) 
 // default) and the reference's 500 full-history steps leave as many members meeting every cut. Exact membership
 // is not compared here: near the boundary of a cut, which members end up inside depends on the path of the
 // optimiser (the test above compares membership where both start from scratch), and that path changes with the
-// CPU's rounding (Eigen sizes its product blocks from the caches): on a Zen 4 machine every case was within 2 members
-// of the reference, on a Zen 5 one case 3 below and another 3 above, the totals equal (41 and 41). So the count is
-// compared over all six cases, and each case only has to keep at least half the reference's members.
+// rounding: with the blocking Eigen chose for a Zen 5's caches (before the core fixed the cache sizes) one case came
+// out 3 below the reference and another 3 above, the totals equal (41 and 41), where every case was within 2 with
+// the Zen 4's blocking (the one fixed now); another instruction set (the portable build) rounds differently again.
+// So the count is compared over all six cases, and each case only has to keep at least half the reference's members.
 TEST(Training, ActiveSetTrainerKeepsAsManyMembersAsTheReferenceOnGrowingHistories) {
   int fast_total = 0, ref_total = 0, fast_steps = 0, ref_steps = 0, cases = 0;
   for (int ds : {6, 8, 10}) {
