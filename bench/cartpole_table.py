@@ -27,6 +27,8 @@ import subprocess
 import sys
 import time
 
+import machine_info  # bench/machine_info.py (this script's folder is on sys.path)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXE = os.path.join(ROOT, ".catkin_ws/devel/lib/hsbc_alignment/hsbc_session")
 PAPER = {  # mean over 5 seeds, from the spec
@@ -57,18 +59,7 @@ def session_args(method, e, seed, outdir, threads, extra=()):
 
 
 def machine():
-    # the family and model numbers too: a VM may name every generation alike ("AMD EPYC"), and a Zen 4 (family 25)
-    # and a Zen 5 (family 26) differ in speed and in rounding (their sessions are not the same bit for bit)
-    model = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            first = f.read().split("\n\n")[0]
-        info = dict((k.strip(), v.strip()) for k, v in (l.split(":", 1) for l in first.splitlines() if ":" in l))
-        model = "%s (family %s, model %s)" % (info.get("model name", "unknown CPU"), info.get("cpu family", "?"),
-                                              info.get("model", "?"))
-    except OSError:
-        pass
-    return "%s, %d hardware threads, %s" % (model, os.cpu_count(), platform.platform())
+    return "%s, %s" % (machine_info.cpu(), platform.platform())
 
 
 def commit():

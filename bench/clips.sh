@@ -41,12 +41,11 @@ import os, subprocess, sys, time
 out, rounds, delay = sys.argv[1], sys.argv[2], sys.argv[3]
 commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
 dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")]
-first = dict((k.strip(), v.strip()) for k, v in (l.split(":", 1) for l in open("/proc/cpuinfo").read().split("\n\n")[0].splitlines() if ":" in l))
-cpu_name = "%s (family %s, model %s)" % (first.get("model name", "?"), first.get("cpu family", "?"), first.get("model", "?"))
+sys.path.insert(0, "bench")  # the repository root is the working directory
+import machine_info
 lines = ["# Query clips through the ROS nodes: submitted to ready", "",
-         "commit %s%s, %s, %s, %d hardware threads" % (commit, " (with uncommitted changes)" if dirty else "",
-                                                       time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), cpu_name, len(cpu)), "",
+         "commit %s%s, %s, %s" % (commit, " (with uncommitted changes)" if dirty else "",
+                                  time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), machine_info.cpu()), "",
          "learn_human.launch, every label simulated, teacher delay %s s per batch, %s rounds, GIF, 320x240 per view, 20 fps. "
          "command: `bench/clips.sh %s %s`. Queries come in batches of 10; the renderer works through a batch one clip "
          "after the other, so the n-th clip of a batch waits for the n-1 before it." % (delay, rounds, rounds, delay), "",

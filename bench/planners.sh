@@ -35,14 +35,13 @@ def rows(d):
     return [dict(zip(r[0], x)) for x in r[1:]]
 commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
 dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")]
-first = dict((k.strip(), v.strip()) for k, v in (l.split(":", 1) for l in open("/proc/cpuinfo").read().split("\n\n")[0].splitlines() if ":" in l))
-cpu_name = "%s (family %s, model %s)" % (first.get("model name", "?"), first.get("cpu family", "?"), first.get("model", "?"))
+sys.path.insert(0, "bench")  # the repository root is the working directory
+import machine_info
 runs = [("one_1thread", "1 planner node, 1 thread"), ("two_1thread", "2 planner nodes, 1 thread each"),
         ("one_2threads", "1 planner node, 2 threads")]
 lines = ["# Planner nodes: planning wall time per round", "",
-         "commit %s%s, %s, %s, %d hardware threads" % (commit, " (with uncommitted changes)" if dirty else "",
-                                                       time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), cpu_name, len(cpu)), "",
+         "commit %s%s, %s, %s" % (commit, " (with uncommitted changes)" if dirty else "",
+                                  time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), machine_info.cpu()), "",
          "learn.launch, config/session.yaml, seed %s, %s rounds, parallel_rollouts 2 (two rollouts requested at a time), "
          "planner_threads as below. command: `bench/planners.sh %s %s`" % (seed, rounds, rounds, seed), "",
          "| run | MPPI rounds | planning s per MPPI round (mean) | vs 1 node, 1 thread | all rounds' planning s | final evaluation s | launch wall s | learned return |",

@@ -42,7 +42,7 @@ NLOST=$(printf "%s" "$LOST" | grep -c . || true)
 {
   echo "# Preference server: throughput and durability"
   echo
-  echo "commit $(git -C "$ROOT" rev-parse --short HEAD), $(date -u +%Y-%m-%dT%H:%MZ), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs) (family $(grep -m1 'cpu family' /proc/cpuinfo | cut -d: -f2 | xargs), model $(grep -m1 -P '^model\s' /proc/cpuinfo | cut -d: -f2 | xargs)), $(nproc) hardware threads"
+  echo "commit $(git -C "$ROOT" rev-parse --short HEAD), $(date -u +%Y-%m-%dT%H:%MZ), $(/usr/bin/python3 "$ROOT/bench/machine_info.py")"
   echo
   echo "One client on loopback, one service call per answer (persistent connection), cartpole-sized queries. command: \`bench/prefs_bench.sh $COUNT\`"
   echo

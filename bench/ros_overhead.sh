@@ -51,14 +51,13 @@ def wall(d):
     return t1 - t0
 commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
 dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")]
-first = dict((k.strip(), v.strip()) for k, v in (l.split(":", 1) for l in open("/proc/cpuinfo").read().split("\n\n")[0].splitlines() if ":" in l))
-cpu_name = "%s (family %s, model %s)" % (first.get("model name", "?"), first.get("cpu family", "?"), first.get("model", "?"))
+sys.path.insert(0, "bench")  # the repository root is the working directory
+import machine_info
 runs = [("plain1", "hsbc_session (no ROS), 1st"), ("ros1", "roslaunch learn.launch, 2nd"),
         ("ros2", "roslaunch learn.launch, 3rd"), ("plain2", "hsbc_session (no ROS), 4th")]
 lines = ["# ROS overhead: learn.launch vs hsbc_session", "",
-         "commit %s%s, %s, %s, %d hardware threads" % (commit, " (with uncommitted changes)" if dirty else "",
-                                                       time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), cpu_name, len(cpu)), "",
+         "commit %s%s, %s, %s" % (commit, " (with uncommitted changes)" if dirty else "",
+                                  time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), machine_info.cpu()), "",
          "Same seed (%s) and settings (config/session.yaml, %s rounds, 2 threads; learn.launch with its default planner "
          "node), run in the order plain, ROS, ROS, plain, %s s pause before each. command: `bench/ros_overhead.sh %s %s`" % (seed, rounds, os.environ.get("COOLDOWN", "120"), rounds, seed), "",
          "| run | process wall s | session wall s (summary.json) | rollouts s | training s | learned return |",
