@@ -17,6 +17,7 @@ find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geo
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
+find_package(muparser REQUIRED)   # declared ground-truth rewards (Debian's libmuparser-dev)
 find_package(Threads REQUIRED)
 
 add_message_files(FILES Trajectory.msg Clip.msg ClipList.msg Segment.msg Query.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
@@ -31,13 +32,14 @@ catkin_package(
     rosbag_storage
 )
 
-# ---- ROS-free core: Eigen, MuJoCo and the standard library only (checked by scripts/check_core_deps.sh)
+# ---- ROS-free core: Eigen, MuJoCo, muParser and the standard library only (checked by scripts/check_core_deps.sh)
 add_library(hsbc_core
   src/core/thread_pool.cpp
   src/core/reward_ensemble.cpp
   src/core/dense_kernels.cpp
   src/core/task.cpp
   src/core/true_rewards.cpp
+  src/core/reward_expression.cpp
   src/core/trajectory.cpp
   src/core/mppi.cpp
   src/core/learner.cpp
@@ -49,7 +51,7 @@ add_library(hsbc_core
   src/core/preference_store.cpp
 )
 target_include_directories(hsbc_core PUBLIC include)
-target_link_libraries(hsbc_core PUBLIC Eigen3::Eigen mujoco::mujoco Threads::Threads)
+target_link_libraries(hsbc_core PUBLIC Eigen3::Eigen mujoco::mujoco Threads::Threads PRIVATE muparser::muparser)
 
 # ---- YAML config loaders (yaml-cpp), outside the core
 add_library(hsbc_config src/config/config_loader.cpp)
@@ -65,7 +67,9 @@ target_include_directories(hsbc_render PUBLIC include)
 target_link_libraries(hsbc_render PUBLIC hsbc_core PkgConfig::OSMESA)
 
 add_executable(hsbc_session src/tools/hsbc_session.cpp)
-target_link_libraries(hsbc_session hsbc_config)
+target_link_libraries(hsbc_session hsbc_config hsbc_render)
+add_executable(hsbc_task src/tools/hsbc_task.cpp)
+target_link_libraries(hsbc_task hsbc_config)
 
 # ---- ROS layer: message converters and the node classes; each node's main() only wires them
 add_library(hsbc_ros
@@ -78,7 +82,7 @@ add_library(hsbc_ros
   src/ros/dataset_bag.cpp
 )
 target_include_directories(hsbc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
-target_link_libraries(hsbc_ros PUBLIC hsbc_config ${catkin_LIBRARIES})
+target_link_libraries(hsbc_ros PUBLIC hsbc_config hsbc_render ${catkin_LIBRARIES})
 add_dependencies(hsbc_ros ${PROJECT_NAME}_generate_messages_cpp)
 foreach(node preference_server synthetic_teacher learner planner)
   add_executable(${node} src/nodes/${node}_node.cpp)
@@ -112,7 +116,7 @@ target_link_libraries(hsbc_bench_render hsbc_render hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_session hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer
+install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_session hsbc_task hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer
   hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs hsbc_bench_render
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -129,13 +133,16 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_hsbc_rules.cpp
     test/core/test_teachers.cpp
     test/core/test_task.cpp
+    test/core/test_declared_reward.cpp
+    test/core/test_bring_your_own_robot.cpp
     test/core/test_config.cpp
     test/core/test_preference_store.cpp
     test/core/test_main.cpp)
   target_link_libraries(test_core_units hsbc_config)
   target_compile_definitions(test_core_units PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config"
-                                                     HSBC_SESSION_EXE="$<TARGET_FILE:hsbc_session>")
-  add_dependencies(test_core_units hsbc_session)
+                                                     HSBC_SESSION_EXE="$<TARGET_FILE:hsbc_session>"
+                                                     HSBC_TASK_EXE="$<TARGET_FILE:hsbc_task>")
+  add_dependencies(test_core_units hsbc_session hsbc_task)
   catkin_add_gtest(test_core_planning
     test/core/test_mppi.cpp
     test/core/test_training.cpp
@@ -171,6 +178,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/ros/label_queries.test DEPENDENCIES preference_server)
   add_rostest(test/ros/rviz_panel.test DEPENDENCIES preference_server hsbc_rviz)
   add_rostest(test/ros/human_session.test DEPENDENCIES learner planner preference_server synthetic_teacher clip_renderer)
+  add_rostest(test/ros/no_reward_session.test DEPENDENCIES learner preference_server)
   roslaunch_add_file_check(launch/learn.launch)
   roslaunch_add_file_check(launch/planners.launch)
   roslaunch_add_file_check(launch/learn_human.launch)

@@ -12,6 +12,7 @@
   <buildtool_depend>catkin</buildtool_depend>
   <build_depend>eigen</build_depend>
   <build_depend>yaml-cpp</build_depend>
+  <depend>muparser</depend>
   <build_depend>message_generation</build_depend>
   <depend>libmujoco-dev</depend>
   <depend>roscpp</depend>

@@ -1,6 +1,7 @@
 // MPPI benchmark: simulation rate inside MPPI at 1 and 2 threads against the raw mj_step rate of the same model,
 // and the reward evaluation's FLOP rate against a plain Eigen matrix product of the same size; with the fused reward
-// kernels (where built) and with Eigen's products alone.
+// kernels (where built) and with Eigen's products alone; and MPPI on the ground-truth reward, the registered C++
+// function against the same reward declared as an expression (config/rewards/builtin_declared.yaml), 2 threads.
 //   hsbc_bench_mppi [task=cartpole] [steps=20] [repeats=5] [out=bench/results/mppi_<task>.md]
 #include <Eigen/Core>
 #include <algorithm>
@@ -93,6 +94,32 @@ int main(int argc, char** argv) {
       }
       return 2.0 * h * h * cols * reps / std::chrono::duration<double>(Clock::now() - t2).count();
     };
+    // 4. MPPI on the ground truth (the oracle's planning): the C++ reward against the same reward declared in YAML
+    std::shared_ptr<const hsbc::Task> declared;
+    if (!spec.true_reward.empty()) {
+      hsbc::TaskSpec ds = spec;
+      ds.true_reward.clear();
+      try {
+        ds.true_reward_expression =
+            hsbc::load_declared_reward(hsbc::default_config_dir() + "/rewards/builtin_declared.yaml", spec.true_reward);
+        declared = std::make_shared<const hsbc::Task>(ds);
+      } catch (const std::invalid_argument&) {  // no declared version of this reward: the rows are left out
+      }
+    }
+    std::vector<double> builtin_rate, declared_rate;
+    std::vector<hsbc::Trajectory> oracle_runs[2];
+    auto oracle = [&](std::shared_ptr<const hsbc::Task> t, std::vector<hsbc::Trajectory>& runs) {
+      hsbc::MppiPlanner planner(t, 2);
+      hsbc::RolloutRequest req;
+      req.mppi = spec.train_mppi;
+      req.length = 2;
+      req.seed = 3;
+      planner.rollout(req);  // warm-up
+      req.length = steps;
+      const auto t1 = Clock::now();
+      runs.push_back(planner.rollout(req));
+      return steps / std::chrono::duration<double>(Clock::now() - t1).count();
+    };
     // A VM's speed can drift by tens of percent within seconds, so every quantity is measured `repeats` times,
     // interleaved (raw rate, each MPPI row, GEMM; again), and each ratio is taken within one repeat, where its two
     // measurements ran next to each other; the table gives the medians and, for the ratios, their range.
@@ -101,6 +128,10 @@ int main(int argc, char** argv) {
       raw.push_back(raw_rate(r == 0 ? 1.5 : 0.75));
       for (auto& row : rows) mppi(row);
       gemm.push_back(gemm_rate());
+      if (declared) {
+        builtin_rate.push_back(oracle(task, oracle_runs[0]));
+        declared_rate.push_back(oracle(declared, oracle_runs[1]));
+      }
     }
     auto median = [](std::vector<double> v) {
       std::sort(v.begin(), v.end());
@@ -153,6 +184,24 @@ int main(int argc, char** argv) {
     std::snprintf(buf, sizeof buf, "\nplain Eigen float GEMM %dx%d by %dx%d (1 thread): %.1f GFLOP/s%s\n", h, h, h, cols,
                   median(gemm) / 1e9, range(gemm, 1e-9, " (%.1f to %.1f)").c_str());
     md << buf;
+    if (declared) {
+      std::vector<double> ratio;
+      for (int r = 0; r < repeats; ++r) ratio.push_back(declared_rate[r] / builtin_rate[r]);
+      bool same = true;
+      for (int r = 0; r < repeats; ++r)
+        same = same && oracle_runs[0][r].actions == oracle_runs[1][r].actions &&
+               oracle_runs[0][r].true_reward == oracle_runs[1][r].true_reward;
+      md << "\nMPPI on the ground-truth reward (the oracle's planning, training settings, 2 threads), the registered C++ "
+            "function `"
+         << spec.true_reward << "` against the same reward declared in YAML (config/rewards/builtin_declared.yaml):\n\n"
+         << "| reward | control steps/s |\n|---|---|\n";
+      std::snprintf(buf, sizeof buf, "| C++ (registered) | %.2f |\n| declared (muParser) | %.2f |\n", median(builtin_rate),
+                    median(declared_rate));
+      md << buf;
+      std::snprintf(buf, sizeof buf, "\ndeclared / C++: %.1f %%%s; the same trajectories: %s\n", 100 * median(ratio),
+                    range(ratio, 100, " (%.1f-%.1f over the repeats)").c_str(), same ? "yes, bit for bit" : "NO");
+      md << buf;
+    }
     std::cout << md.str();
     std::ofstream(out) << md.str();
     std::cout << "wrote " << out << "\n";

@@ -4,7 +4,7 @@
 # 5 seeds, and faster (see the README's benchmarks). Rule: gamma at least one vote above the expected error rate.
 task: cartpole            # a name under config/tasks/ or a path to a task YAML
 method: hsbc              # hsbc | bt
-teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp
+teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp; none: people (or a node) answer
 gamma: 0.3               # a member may disagree with N - floor((1 - gamma) N) labels of each batch
 seed: 1
 rounds: 51
@@ -21,7 +21,8 @@ new_pairs_first: false    # true: ask the passing new-vs-buffer pairs first, buf
                           # seeds against 0.91; see the README's limitations)
 eval_every: 0             # 0: evaluate after the last round only
 eval_rollouts: 1
-eval_oracle: true
+eval_oracle: true         # also plan on the ground-truth reward (when the task has one): fraction_of_oracle
+eval_clip: true           # render the final evaluation rollout to <output_dir>/evaluation.gif
 noise: {start: 0.2, decay: 0.002, floor: 0.02}
 hsbc:
   kappa: 3

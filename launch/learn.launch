@@ -28,8 +28,8 @@
   <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
   <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
   <arg name="bag" default=""/>  <!-- also record the preference dataset (queries and answers) to this bag file -->
-  <!-- the session's own teacher spec only labels its CSV columns; with a person answering it is unused -->
-  <arg name="session_teacher" value="$(eval 'oracle' if teacher == 'none' else teacher)"/>
+  <!-- the session's teacher setting: "none" when people answer (the task then needs no ground-truth reward) -->
+  <arg name="session_teacher" value="$(arg teacher)"/>
   <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>
 
   <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen" required="true">

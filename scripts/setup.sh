@@ -10,14 +10,14 @@ WS="$ROOT/.catkin_ws"
 
 PACKAGES=(
   build-essential cmake git pkg-config
-  catkin ros-core-dev ros-message-generation ros-std-msgs ros-std-srvs python3-rospy python3-rostest librostest-dev
+  catkin ros-core-dev ros-message-generation ros-std-msgs ros-std-srvs python3-std-srvs python3-rospy python3-rostest librostest-dev
   python3-roslaunch rosbash
   libactionlib-dev ros-actionlib-msgs libactionlib-msgs-dev python3-actionlib-msgs
   libtf2-ros-dev libsensor-msgs-dev ros-sensor-msgs python3-sensor-msgs libgeometry-msgs-dev ros-geometry-msgs
   python3-geometry-msgs librosbag-storage-dev python3-rosbag
   libmujoco-dev libqhull-dev libmujoco-samples libosmesa6-dev ffmpeg
   rviz librviz-dev xvfb x11-apps xdotool imagemagick
-  libeigen3-dev libyaml-cpp-dev libgtest-dev googletest
+  libeigen3-dev libyaml-cpp-dev libmuparser-dev libgtest-dev googletest
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

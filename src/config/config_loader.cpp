@@ -87,6 +87,16 @@ void read_mppi(const YAML::Node& n, const std::string& file, const std::string& 
   r.finish();
 }
 
+RewardExpressionSpec reward_from_node(const YAML::Node& n, const std::string& file, const std::string& prefix) {
+  RewardExpressionSpec e;
+  Reader d(n, file, prefix);
+  d.get("expression", e.expression, true);
+  d.get("quantities", e.quantities);
+  d.get("constants", e.constants);
+  d.finish();
+  return e;
+}
+
 TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
   TaskSpec t;
   Reader r(root, file, "task");
@@ -131,7 +141,17 @@ TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
     fr.finish();
     t.features.push_back(f);
   }
-  r.get("true_reward", t.true_reward);
+  {
+    // a registered reward's name, or a declared one: {expression, quantities (short names), constants}
+    const YAML::Node tr = r.child("true_reward");
+    if (tr && tr.IsScalar()) {
+      t.true_reward = tr.as<std::string>();
+    } else if (tr && tr.IsMap()) {
+      t.true_reward_expression = reward_from_node(tr, file, "task.true_reward");
+    } else if (tr && !tr.IsNull()) {
+      bad(file, "task.true_reward", "must be a registered reward's name or a mapping with an expression");
+    }
+  }
   r.get("train_length", t.train_length);
   r.get("eval_length", t.eval_length);
   r.get("segment_length", t.segment_length);
@@ -190,6 +210,12 @@ std::string default_config_dir() {
 
 TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path); }
 
+RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name) {
+  const YAML::Node root = load_yaml(path);
+  if (!root.IsMap() || !root[name]) bad(path, name, "no declared reward of that name");
+  return reward_from_node(root[name], path, name);
+}
+
 std::string resolve_task(const std::string& name_or_path, const std::string& config_dir) {
   if (name_or_path.find('/') != std::string::npos || name_or_path.find(".yaml") != std::string::npos) {
     if (!file_exists(name_or_path)) throw std::invalid_argument("task: cannot open task file '" + name_or_path + "'");
@@ -220,7 +246,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
       if (!to.IsMap()) bad(file, "task_overrides", "must be a mapping");
       for (const auto& kv : to) {
         const std::string k = kv.first.as<std::string>();
-        if (kv.second.IsMap()) {
+        if (kv.second.IsMap() && t[k].IsMap()) {  // merged one level deep (e.g. train_mppi.samples)
           for (const auto& kv2 : kv.second) t[k][kv2.first.as<std::string>()] = kv2.second;
         } else {
           t[k] = kv.second;
@@ -246,6 +272,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   r.get("eval_every", c.eval_every);
   r.get("eval_rollouts", c.eval_rollouts);
   r.get("eval_oracle", c.eval_oracle);
+  r.get("eval_clip", c.eval_clip);
   {
     Reader n(r.child("noise"), file, "noise");
     n.get("start", c.noise_start);

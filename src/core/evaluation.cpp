@@ -46,37 +46,51 @@ std::vector<RolloutRequest> evaluation_requests(const RewardEnsemble* ensemble, 
 }
 
 EvalResult score_evaluation(const std::vector<Trajectory>& rollouts, const RewardEnsemble* corr, const EvalSettings& s) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
   EvalResult r;
   MlpWorkspace ws;
   for (const Trajectory& t : rollouts) {
-    r.returns.push_back(t.true_return());
-    double p = std::numeric_limits<double>::quiet_NaN();
-    if (corr) {
-      const int n = std::min(t.length(), s.pearson_steps);
-      std::vector<float> rb(n);
-      corr->forward_mean(t.features.leftCols(n), ws, rb.data());
-      std::vector<double> a(rb.begin(), rb.end()), b(t.true_reward.begin(), t.true_reward.begin() + n);
-      p = pearson(a, b);
+    r.returns.push_back(t.true_return());  // NaN without a ground truth
+    double p = nan, learned = nan;
+    if (corr && t.length() > 0) {
+      std::vector<float> rb(t.length());
+      corr->forward_mean(t.features, ws, rb.data());
+      learned = 0;
+      for (float v : rb) learned += v;
+      if (!t.true_reward.empty()) {  // over the first pearson_steps, from their own pass (the same bits as always)
+        const int n = std::min(t.length(), s.pearson_steps);
+        std::vector<float> rn(n);
+        corr->forward_mean(t.features.leftCols(n), ws, rn.data());
+        std::vector<double> a(rn.begin(), rn.end()), b(t.true_reward.begin(), t.true_reward.begin() + n);
+        p = pearson(a, b);
+      }
     }
     r.pearson.push_back(p);
+    r.learned_reward_returns.push_back(learned);
   }
   if (r.returns.empty()) throw std::invalid_argument("evaluation: no rollout to score");
-  double sum = 0, sq = 0, ps = 0;
+  auto mean_std = [](const std::vector<double>& v, double& mean, double* sd) {
+    double sum = 0, sq = 0;
+    for (double x : v) sum += x;
+    mean = sum / v.size();
+    for (double x : v) sq += (x - mean) * (x - mean);
+    if (sd) *sd = v.size() > 1 ? std::sqrt(sq / (v.size() - 1)) : 0.0;
+  };
+  mean_std(r.returns, r.mean_return, &r.std_return);
+  mean_std(r.learned_reward_returns, r.mean_learned_reward_return, nullptr);
+  double ps = 0;
   int pn = 0;
-  for (double v : r.returns) sum += v;
-  r.mean_return = sum / r.returns.size();
-  for (double v : r.returns) sq += (v - r.mean_return) * (v - r.mean_return);
-  r.std_return = r.returns.size() > 1 ? std::sqrt(sq / (r.returns.size() - 1)) : 0.0;
   for (double v : r.pearson)
     if (std::isfinite(v)) ps += v, ++pn;
-  r.mean_pearson = pn ? ps / pn : std::numeric_limits<double>::quiet_NaN();
+  r.mean_pearson = pn ? ps / pn : nan;
+  r.rollouts = rollouts;
   return r;
 }
 
 EvalResult evaluate(RolloutProvider& provider, const Task& task, const RewardEnsemble* ensemble, const EvalSettings& s,
                     uint64_t seed, const RewardEnsemble* scored) {
-  if (!task.has_true_reward())
-    throw std::invalid_argument("evaluation: task '" + task.spec().name + "' has no ground-truth reward");
+  if (!task.has_true_reward() && !ensemble)
+    throw std::invalid_argument("evaluation: task '" + task.spec().name + "' has no ground-truth reward to plan on");
   const auto t0 = std::chrono::steady_clock::now();
   EvalResult r = score_evaluation(plan_all(provider, evaluation_requests(ensemble, s, seed)), ensemble ? ensemble : scored, s);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

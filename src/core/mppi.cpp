@@ -133,7 +133,8 @@ Trajectory MppiPlanner::run(const RolloutRequest& req, mjData* env) {
   traj.seed = req.seed;
   traj.dt = task.model()->opt.timestep * task.spec().frame_skip;
   traj.features.resize(d, T);
-  traj.true_reward.assign(T, 0.0);
+  const bool truth = task.has_true_reward();
+  if (truth) traj.true_reward.assign(T, 0.0);
   traj.qpos.resize(task.nq(), T);
   traj.qvel.resize(task.nv(), T);
   traj.actions.resize(nu, T);
@@ -156,8 +157,8 @@ Trajectory MppiPlanner::run(const RolloutRequest& req, mjData* env) {
     for (int i = 0; i < task.nv(); ++i) traj.qvel(i, t) = env->qvel[i];
     for (int i = 0; i < nu; ++i) traj.actions(i, t) = applied[i];
     double r = 0;
-    const bool ok = task.step(env, applied.data(), traj.features.col(t).data(), &r);
-    traj.true_reward[t] = r;
+    const bool ok = task.step(env, applied.data(), traj.features.col(t).data(), truth ? &r : nullptr);
+    if (truth) traj.true_reward[t] = r;
     done = t + 1;
     if (!ok) {
       traj.unstable = true;
@@ -172,7 +173,7 @@ Trajectory MppiPlanner::run(const RolloutRequest& req, mjData* env) {
   }
   if (done < T) {
     traj.features.conservativeResize(d, done);
-    traj.true_reward.resize(done);
+    if (truth) traj.true_reward.resize(done);
     traj.qpos.conservativeResize(task.nq(), done);
     traj.qvel.conservativeResize(task.nv(), done);
     traj.actions.conservativeResize(nu, done);

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -61,7 +62,11 @@ void put_segment(std::ostringstream& os, const Segment& s) {
     std::snprintf(b, sizeof b, " %.17g", v);
     os << b;
   };
-  for (int t = 0; t < L; ++t) put_d(t < static_cast<int>(s.true_reward.size()) ? s.true_reward[t] : 0.0);
+  if (s.true_reward.empty()) {  // no ground truth: "nan" each
+    for (int t = 0; t < L; ++t) os << " nan";
+  } else {
+    for (int t = 0; t < L; ++t) put_d(t < static_cast<int>(s.true_reward.size()) ? s.true_reward[t] : 0.0);
+  }
   for (int t = 0; t < s.qpos.cols(); ++t)
     for (int i = 0; i < nq; ++i) put_d(s.qpos(i, t));
   for (int t = 0; t < s.qvel.cols(); ++t)
@@ -79,8 +84,20 @@ bool get_segment(std::istringstream& is, Segment& s) {
       s.features(i, t) = static_cast<float>(v);
     }
   s.true_reward.resize(L);
-  for (auto& v : s.true_reward)
-    if (!(is >> v)) return false;
+  int missing = 0;  // "nan": the task had no ground truth
+  for (auto& v : s.true_reward) {
+    std::string tok;
+    if (!(is >> tok)) return false;
+    if (tok == "nan") {
+      v = std::numeric_limits<double>::quiet_NaN();
+      ++missing;
+      continue;
+    }
+    char* end = nullptr;
+    v = std::strtod(tok.c_str(), &end);
+    if (end != tok.c_str() + tok.size()) return false;
+  }
+  if (missing == L) s.true_reward.clear();
   s.qpos.resize(nq, nq ? L : 0);
   s.qvel.resize(nv, nv ? L : 0);
   for (int t = 0; t < s.qpos.cols(); ++t)

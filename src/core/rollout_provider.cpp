@@ -60,6 +60,11 @@ std::string task_fingerprint(const Task& task) {
   for (const auto& n : task.feature_names()) f.str(n);
   for (const auto& fs : s.features) f.pod(fs.clip);
   f.str(s.true_reward);
+  if (!s.true_reward_expression.empty()) {  // a declared reward: its expression, short names and constants
+    f.str(s.true_reward_expression.expression);
+    for (const auto& kv : s.true_reward_expression.quantities) f.str(kv.first), f.str(kv.second);
+    for (const auto& kv : s.true_reward_expression.constants) f.str(kv.first), f.pod(kv.second);
+  }
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(f.h));
   return hex;

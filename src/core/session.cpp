@@ -36,6 +36,7 @@ std::string num(double v) {
   return os.str();
 }
 std::string json_num(double v) { return std::isfinite(v) ? num(v) : "null"; }
+std::string csv_num(double v) { return std::isfinite(v) ? num(v) : ""; }  // empty: not measured or no ground truth
 std::string json_str(const std::string& s) {
   std::string o = "\"";
   for (char c : s) {
@@ -68,8 +69,7 @@ void SessionConfig::validate() const {
   if (buffer_resample < 0) bad("buffer_resample", "must be >= 0");
   if (eval_rollouts < 1) bad("eval_rollouts", "must be >= 1");
   if (noise_start < 0 || noise_decay < 0 || noise_floor < 0) bad("noise", "start, decay and floor must be >= 0");
-  Teacher probe(teacher, 0);  // throws "teacher: ..." on a bad spec
-  (void)probe;
+  if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
   HsbcSettings h = hsbc;
   h.members = members, h.gamma = gamma, h.beta = task.beta;
   h.validate();
@@ -81,7 +81,10 @@ void SessionConfig::validate() const {
 Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 0x53455353)) {
   cfg_.validate();
   task_ = std::make_shared<Task>(cfg_.task);
-  if (!task_->has_true_reward()) bad("task.true_reward", "a synthetic-teacher session needs a ground-truth reward");
+  if (!task_->has_true_reward() && cfg_.teacher != "none")
+    bad("task.true_reward", "missing: the teacher '" + cfg_.teacher + "' answers from the ground-truth reward and task '" +
+                                cfg_.task.name + "' declares none; add a true_reward to the task file, or let people "
+                                "answer (teacher: none; learn.launch teacher:=none)");
   pool_ = std::make_shared<ThreadPool>(cfg_.threads);
   planner_ = std::make_unique<MppiPlanner>(task_, pool_);
   provider_ = std::make_shared<LocalRolloutProvider>(*planner_);
@@ -100,7 +103,7 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   q.pairs_per_traj = cfg_.task.segment_pairs_per_traj;
   q.eta = cfg_.task.eta;
   qgen_ = std::make_unique<QueryGenerator>(q);
-  teacher_ = std::make_unique<Teacher>(cfg_.teacher, teacher_seed(cfg_));
+  if (cfg_.teacher != "none") teacher_ = std::make_unique<Teacher>(cfg_.teacher, teacher_seed(cfg_));
   if (!cfg_.output_dir.empty()) {
     make_dirs(cfg_.output_dir);
     csv_.open(cfg_.output_dir + "/rounds.csv");
@@ -125,17 +128,18 @@ uint64_t Session::teacher_seed(uint64_t session_seed) { return mix_seed(session_
 std::string Session::csv_header() {
   return "round,random_policy,rollouts,unstable_rollouts,dropped_samples,candidates,fallback,asked,answered,skipped,"
          "equal,false_labels,total_labels,survivors,densified,train_steps,loss,mean_disagreement,label_agreement,"
-         "t_rollout,t_query,t_train,t_eval,t_round,eval_return,eval_pearson";
+         "t_rollout,t_query,t_train,t_eval,t_round,eval_return,eval_pearson,eval_learned_reward";
 }
 
 std::string Session::csv_row(const RoundRecord& r) {
   std::ostringstream os;
   os << r.round << ',' << r.random_policy << ',' << r.rollouts << ',' << r.unstable_rollouts << ',' << r.dropped_samples
      << ',' << r.candidates << ',' << r.fallback << ',' << r.asked << ',' << r.answered << ',' << r.skipped << ','
-     << r.equal << ',' << r.false_labels << ',' << r.total_labels << ',' << r.survivors << ',' << r.densified << ','
+     << r.equal << ',' << (r.false_labels >= 0 ? std::to_string(r.false_labels) : "") << ',' << r.total_labels << ',' << r.survivors << ',' << r.densified << ','
      << r.train_steps << ',' << num(r.loss) << ',' << num(r.mean_disagreement) << ',' << num(r.label_agreement) << ','
      << num(r.t_rollout) << ',' << num(r.t_query) << ',' << num(r.t_train) << ',' << num(r.t_eval) << ','
-     << num(r.t_round) << ',' << num(r.eval_return) << ',' << num(r.eval_pearson);
+     << num(r.t_round) << ',' << csv_num(r.eval_return) << ',' << csv_num(r.eval_pearson) << ','
+     << csv_num(r.eval_learned_reward);
   return os.str();
 }
 
@@ -146,6 +150,7 @@ void Session::begin_round() {
   cur_.t_start = Clock::now();
   RoundRecord& rec = cur_.rec;
   rec.round = round_;
+  if (!task_->has_true_reward()) rec.false_labels = -1;
   const TaskSpec& ts = cfg_.task;
   const int N = cfg_.batch_size;
   rec.random_policy = round_ < ts.random_rounds;
@@ -249,8 +254,10 @@ bool Session::give_answer(int64_t id, Answer a, const std::string& answerer, std
     return true;
   }
   if (a == Answer::kEqual) ++rec.equal;
-  const bool truth_first = q.first.mean_true_reward() >= q.second.mean_true_reward();
-  if ((a == Answer::kFirst && !truth_first) || (a == Answer::kSecond && truth_first)) ++rec.false_labels;
+  if (rec.false_labels >= 0) {
+    const bool truth_first = q.first.mean_true_reward() >= q.second.mean_true_reward();
+    if ((a == Answer::kFirst && !truth_first) || (a == Answer::kSecond && truth_first)) ++rec.false_labels;
+  }
   cur_.dsum += q.disagreement;
   LabeledQuery l;
   l.query = std::move(q);
@@ -295,7 +302,7 @@ RoundRecord Session::end_round() {
     labels_csv_ << l.query.id << ',' << l.query.round << ',' << l.batch << ',' << answer_name(l.answer) << ','
                 << l.answerer << ',' << num(l.query.disagreement) << ',' << l.query.first.traj_seed << ','
                 << l.query.first.start << ',' << l.query.second.traj_seed << ',' << l.query.second.start << ','
-                << num(l.query.first.mean_true_reward()) << ',' << num(l.query.second.mean_true_reward()) << '\n';
+                << csv_num(l.query.first.mean_true_reward()) << ',' << csv_num(l.query.second.mean_true_reward()) << '\n';
   }
   if (labels_csv_.is_open()) labels_csv_.flush();
 
@@ -314,6 +321,7 @@ RoundRecord Session::end_round() {
     const EvalResult e = evaluate_learned();
     rec.eval_return = e.mean_return;
     rec.eval_pearson = e.mean_pearson;
+    rec.eval_learned_reward = e.mean_learned_reward_return;
     rec.t_eval = seconds_since(te);
   }
   rec.t_round = seconds_since(cur_.t_start);  // includes the time spent waiting for answers
@@ -329,6 +337,7 @@ RoundRecord Session::replay_round(const std::vector<LabeledQuery>& batch) {
   cur_ = OpenRound{};
   cur_.t_start = Clock::now();
   cur_.rec.round = round_;
+  if (!task_->has_true_reward()) cur_.rec.false_labels = -1;
   in_round_ = true;
   for (const auto& l : batch) {
     if (l.query.first.features.rows() != task_->feature_dim())
@@ -340,7 +349,7 @@ RoundRecord Session::replay_round(const std::vector<LabeledQuery>& batch) {
       continue;
     }
     if (l.answer == Answer::kEqual) ++cur_.rec.equal;
-    if (!l.query.first.true_reward.empty() && !l.query.second.true_reward.empty()) {
+    if (cur_.rec.false_labels >= 0 && !l.query.first.true_reward.empty() && !l.query.second.true_reward.empty()) {
       const bool truth_first = l.query.first.mean_true_reward() >= l.query.second.mean_true_reward();
       if ((l.answer == Answer::kFirst && !truth_first) || (l.answer == Answer::kSecond && truth_first)) ++cur_.rec.false_labels;
     }
@@ -351,6 +360,9 @@ RoundRecord Session::replay_round(const std::vector<LabeledQuery>& batch) {
 }
 
 RoundRecord Session::run_round() {
+  if (!teacher_)
+    throw std::logic_error("run_round: this session has no teacher of its own (teacher: none): answers come through "
+                           "begin_round / next_queries / give_answer / end_round, or replay_round");
   begin_round();
   const std::string answerer = "teacher:" + cfg_.teacher;
   while (!batch_complete()) {
@@ -398,7 +410,8 @@ SessionSummary Session::finish() {
   SessionSummary s;
   s.rounds = round_;
   s.labels = static_cast<int>(learner_->labels().size());
-  if (cfg_.eval_oracle && !have_oracle_) {
+  const bool truth = task_->has_true_reward();
+  if (cfg_.eval_oracle && truth && !have_oracle_) {
     // learned and oracle rollouts in one request, so that several planners share them
     const EvalSettings es = eval_settings();
     std::vector<RolloutRequest> reqs = evaluation_requests(&learner_->ensemble(), es, eval_seed());
@@ -417,7 +430,12 @@ SessionSummary Session::finish() {
   s.learned_return = e.mean_return;
   s.learned_std = e.std_return;
   s.pearson = e.mean_pearson;
-  if (cfg_.eval_oracle) {
+  s.ground_truth = truth;
+  s.learned_reward_return = e.mean_learned_reward_return;
+  s.label_agreement = learner_->label_agreement();
+  for (const auto& l : learner_->labels())
+    if (std::find(s.answerers.begin(), s.answerers.end(), l.answerer) == s.answerers.end()) s.answerers.push_back(l.answerer);
+  if (cfg_.eval_oracle && truth) {
     const EvalResult& o = oracle_;
     s.oracle_return = o.mean_return;
     s.fraction_of_oracle = o.mean_return != 0 ? e.mean_return / o.mean_return : std::numeric_limits<double>::quiet_NaN();
@@ -442,12 +460,16 @@ void Session::write_outputs(const SessionSummary& s) {
     os.close();
     std::rename(tmp.c_str(), (cfg_.output_dir + "/ensemble.txt").c_str());
   }
+  std::string answerers;
+  for (const auto& a : s.answerers) answerers += (answerers.empty() ? "" : ", ") + json_str(a);
   const std::string tmp = cfg_.output_dir + "/summary.json.tmp";
   std::ofstream js(tmp);
   js << "{\n"
      << "  \"task\": " << json_str(cfg_.task.name) << ",\n"
      << "  \"method\": " << json_str(cfg_.method) << ",\n"
      << "  \"teacher\": " << json_str(cfg_.teacher) << ",\n"
+     << "  \"answerers\": [" << answerers << "],\n"
+     << "  \"ground_truth\": " << (s.ground_truth ? "true" : "false") << ",\n"
      << "  \"gamma\": " << json_num(cfg_.gamma) << ",\n"
      << "  \"seed\": " << cfg_.seed << ",\n"
      << "  \"threads\": " << cfg_.threads << ",\n"
@@ -458,10 +480,12 @@ void Session::write_outputs(const SessionSummary& s) {
      << "  \"eval_rollouts\": " << cfg_.eval_rollouts << ",\n"
      << "  \"learned_return\": " << json_num(s.learned_return) << ",\n"
      << "  \"learned_return_std\": " << json_num(s.learned_std) << ",\n"
+     << "  \"learned_reward_return\": " << json_num(s.learned_reward_return) << ",\n"
      << "  \"oracle_return\": " << json_num(s.oracle_return) << ",\n"
      << "  \"fraction_of_oracle\": " << json_num(s.fraction_of_oracle) << ",\n"
      << "  \"pearson\": " << json_num(s.pearson) << ",\n"
      << "  \"final_survivors\": " << s.final_survivors << ",\n"
+     << "  \"label_agreement\": " << json_num(s.label_agreement) << ",\n"
      << "  \"wall_seconds\": " << json_num(s.wall_seconds) << "\n"
      << "}\n";
   js.close();

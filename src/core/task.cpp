@@ -106,6 +106,8 @@ void TaskSpec::validate() const {
     if ((f.type == "sincos" || f.type == "body_z" || f.type == "body_vel" || f.type == "body_upright") && f.names.empty())
       bad(field + ".names", "feature '" + f.type + "' needs at least one name");
   }
+  if (!true_reward.empty() && !true_reward_expression.empty())
+    bad("task.true_reward", "either the name of a registered reward or a declared expression, not both");
   if (segment_length < 2) bad("task.segment_length", "must be >= 2");
   if (train_length < segment_length) bad("task.train_length", "must be >= segment_length");
   if (eval_length < 1) bad("task.eval_length", "must be >= 1");
@@ -236,6 +238,11 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
   }
 
   if (!spec_.true_reward.empty()) true_reward_ = RewardRegistry::instance().make(spec_.true_reward, m);
+  if (!spec_.true_reward_expression.empty()) {
+    auto r = std::make_shared<const RewardExpression>(spec_.true_reward_expression, m, "task.true_reward");
+    declared_reward_ = r;
+    true_reward_ = [r](const mjData* d, const double* u) { return (*r)(d, u); };
+  }
 }
 
 DataPtr Task::make_data() const {

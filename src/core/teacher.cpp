@@ -73,7 +73,9 @@ std::vector<Answer> Teacher::answer(const std::vector<const Query*>& batch) {
   for (size_t i = 0; i < n; ++i) {
     if (batch[i]->first.true_reward.size() != static_cast<size_t>(batch[i]->first.length()) ||
         batch[i]->second.true_reward.size() != static_cast<size_t>(batch[i]->second.length()))
-      bad("query " + std::to_string(batch[i]->id) + " has no ground-truth rewards to answer from");
+      bad("query " + std::to_string(batch[i]->id) +
+          " has no ground-truth rewards to answer from: its task has no task.true_reward (a synthetic teacher needs "
+          "one; without it people answer)");
     r0[i] = batch[i]->first.mean_true_reward();
     r1[i] = batch[i]->second.mean_true_reward();
   }

@@ -1,14 +1,18 @@
 #include "hsbc_alignment/core/trajectory.hpp"
 
+#include <limits>
 #include <numeric>
 #include <stdexcept>
 
 namespace hsbc {
 
-double Trajectory::true_return() const { return std::accumulate(true_reward.begin(), true_reward.end(), 0.0); }
+double Trajectory::true_return() const {
+  if (true_reward.empty()) return std::numeric_limits<double>::quiet_NaN();
+  return std::accumulate(true_reward.begin(), true_reward.end(), 0.0);
+}
 
 double Segment::mean_true_reward() const {
-  if (true_reward.empty()) return 0.0;
+  if (true_reward.empty()) return std::numeric_limits<double>::quiet_NaN();
   return std::accumulate(true_reward.begin(), true_reward.end(), 0.0) / static_cast<double>(true_reward.size());
 }
 
@@ -18,7 +22,7 @@ Segment make_segment(const Trajectory& t, int start, int length) {
                             ") outside a trajectory of length " + std::to_string(t.length()));
   Segment s;
   s.features = t.features.middleCols(start, length);
-  s.true_reward.assign(t.true_reward.begin() + start, t.true_reward.begin() + start + length);
+  if (!t.true_reward.empty()) s.true_reward.assign(t.true_reward.begin() + start, t.true_reward.begin() + start + length);
   s.qpos = t.qpos.middleCols(start, length);
   s.qvel = t.qvel.middleCols(start, length);
   s.traj_seed = t.seed;

@@ -153,6 +153,30 @@ std::vector<Image> render_query_frames(OffscreenRenderer& r, const Query& q, dou
   return frames;
 }
 
+std::vector<Image> render_trajectory_frames(OffscreenRenderer& r, const Trajectory& t, double fps, const std::string& caption) {
+  if (!(t.dt > 0)) throw std::invalid_argument("render: the trajectory's dt must be > 0");
+  if (!(fps > 0)) throw std::invalid_argument("render: fps must be > 0");
+  if (t.qpos.cols() < 1 || t.qpos.rows() != r.nq())
+    throw std::invalid_argument("render: the trajectory has no states of this task (nq " + std::to_string(t.qpos.rows()) +
+                                ", the model's " + std::to_string(r.nq()) + ")");
+  const int stride = std::max(1, static_cast<int>(std::lround(1.0 / (fps * t.dt))));
+  std::vector<Image> frames;
+  for (int k = 0; k < t.qpos.cols(); k += stride) frames.push_back(r.render(t.qpos.col(k).data(), caption));
+  return frames;
+}
+
+bool write_evaluation_clip(std::shared_ptr<const Task> task, const Trajectory& t, const std::string& path, std::string* why) {
+  try {
+    OffscreenRenderer r(std::move(task), 320, 240);
+    const double fps = 20;
+    write_clip(render_trajectory_frames(r, t, fps, "learned reward"), fps, path);
+    return true;
+  } catch (const std::exception& e) {
+    if (why) *why = e.what();
+    return false;
+  }
+}
+
 void write_ppm(const Image& img, const std::string& path) {
   std::ofstream os(path, std::ios::binary);
   os << "P6\n" << img.width << " " << img.height << "\n255\n";

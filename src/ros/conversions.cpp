@@ -145,7 +145,7 @@ hsbc::Trajectory from_msg(const hsbc_alignment::Trajectory& m) {
                                                    " per step x " + std::to_string(T) + " steps expected");
   };
   check("features", m.features.size(), static_cast<size_t>(m.feature_dim));
-  check("true_reward", m.true_reward.size(), 1);
+  if (!m.true_reward.empty()) check("true_reward", m.true_reward.size(), 1);  // empty: no ground truth
   check("qpos", m.qpos.size(), static_cast<size_t>(m.nq));
   check("qvel", m.qvel.size(), static_cast<size_t>(m.nv));
   check("actions", m.actions.size(), static_cast<size_t>(m.nu));

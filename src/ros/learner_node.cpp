@@ -12,6 +12,7 @@
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/dataset_bag.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
+#include "hsbc_alignment/render/offscreen_renderer.hpp"
 
 namespace hsbc_ros {
 
@@ -60,6 +61,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       std::stable_sort(kv.second.begin(), kv.second.end(),
                        [](const hsbc::LabeledQuery& x, const hsbc::LabeledQuery& y) { return x.query.id < y.query.id; });
     overrides.push_back("rounds=" + std::to_string(replay_.size()));
+    overrides.push_back("teacher=none");  // the answers are the dataset's
   }
   cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
   if (resume && cfg_.output_dir.empty()) throw std::invalid_argument("parameter ~resume needs a session_dir");
@@ -419,9 +421,19 @@ int LearnerNode::finish() {
     status_.oracle_return = s.oracle_return;
     if (planners_) status_.planner_rollouts = planners_->served();
   }
-  char b[200];
-  std::snprintf(b, sizeof b, "learned return %.2f, oracle %.2f, pearson %.3f, wall %.1fs", s.learned_return,
-                s.oracle_return, s.pearson, s.wall_seconds);
+  char b[240];
+  if (s.ground_truth)
+    std::snprintf(b, sizeof b, "learned return %.2f, oracle %.2f, pearson %.3f, wall %.1fs", s.learned_return,
+                  s.oracle_return, s.pearson, s.wall_seconds);
+  else
+    std::snprintf(b, sizeof b, "return under the learned reward %.2f (no ground truth), label agreement %.3f, wall %.1fs",
+                  s.learned_reward_return, s.label_agreement, s.wall_seconds);
+  const auto& rollouts = session_->last_evaluation().rollouts;
+  if (cfg_.eval_clip && !cfg_.output_dir.empty() && !rollouts.empty()) {
+    std::string why;
+    if (!hsbc::write_evaluation_clip(session_->shared_task(), rollouts.front(), cfg_.output_dir + "/evaluation.gif", &why))
+      ROS_WARN("learner: no evaluation clip: %s", why.c_str());
+  }
   set_state("done", b);
   ROS_INFO("learner: done: %s", b);
   return 0;

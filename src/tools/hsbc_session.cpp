@@ -11,6 +11,7 @@
 
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/session.hpp"
+#include "hsbc_alignment/render/offscreen_renderer.hpp"
 
 namespace {
 void usage() {
@@ -53,25 +54,46 @@ int main(int argc, char** argv) {
   }
   try {
     const hsbc::SessionConfig cfg = hsbc::load_session(config, overrides, hsbc::default_config_dir());
+    if (cfg.teacher == "none")
+      throw std::invalid_argument("teacher: 'none' leaves the answers to people, and hsbc_session asks its own teacher; "
+                                  "run the ROS session instead (roslaunch hsbc_alignment learn.launch teacher:=none) "
+                                  "and answer through /preference_server/answer, label_queries.py or rviz");
     hsbc::Session session(cfg);
     std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%.3g seed=%llu rounds=%d threads=%d M=%d N=%d\n",
                 cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma,
                 static_cast<unsigned long long>(cfg.seed), cfg.rounds, cfg.threads, cfg.members, cfg.batch_size);
     std::fflush(stdout);
     const auto summary = session.run([&](const hsbc::RoundRecord& r) {
-      std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %d) survivors %2d/%d disagree %.2f "
+      std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %s) survivors %2d/%d disagree %.2f "
                   "agree %.3f | rollouts %d (%.1fs) query %.2fs train %.2fs (%d steps)%s | eta %s\n",
                   r.round + 1, cfg.rounds, r.random_policy ? "rand" : "mppi", r.answered, r.total_labels, r.skipped,
-                  r.false_labels, r.survivors, cfg.members, r.mean_disagreement, r.label_agreement, r.rollouts,
+                  r.false_labels >= 0 ? std::to_string(r.false_labels).c_str() : "-", r.survivors, cfg.members, r.mean_disagreement, r.label_agreement, r.rollouts,
                   r.t_rollout, r.t_query, r.t_train, r.train_steps,
                   std::isfinite(r.eval_return) ? (" eval " + std::to_string(r.eval_return)).c_str() : "",
                   fmt_time(r.eta_seconds).c_str());
       std::fflush(stdout);
     });
-    std::printf("final: learned return %.1f, oracle %.1f, fraction %.3f, pearson %.3f, survivors %d, labels %d, wall %s\n",
-                summary.learned_return, summary.oracle_return, summary.fraction_of_oracle, summary.pearson,
-                summary.final_survivors, summary.labels, fmt_time(summary.wall_seconds).c_str());
-    if (!cfg.output_dir.empty()) std::printf("wrote %s/{rounds.csv,labels.csv,summary.json,ensemble.txt}\n", cfg.output_dir.c_str());
+    if (summary.ground_truth)
+      std::printf("final: learned return %.1f, oracle %.1f, fraction %.3f, pearson %.3f, survivors %d, labels %d, wall %s\n",
+                  summary.learned_return, summary.oracle_return, summary.fraction_of_oracle, summary.pearson,
+                  summary.final_survivors, summary.labels, fmt_time(summary.wall_seconds).c_str());
+    else
+      std::printf("final: return under the learned reward %.2f (no ground truth: no oracle, no pearson), label agreement "
+                  "%.3f, survivors %d, labels %d, wall %s\n",
+                  summary.learned_reward_return, summary.label_agreement, summary.final_survivors, summary.labels,
+                  fmt_time(summary.wall_seconds).c_str());
+    if (!cfg.output_dir.empty()) {
+      std::string files = "rounds.csv,labels.csv,summary.json,ensemble.txt";
+      const auto& rollouts = session.last_evaluation().rollouts;
+      if (cfg.eval_clip && !rollouts.empty()) {
+        std::string why;
+        if (hsbc::write_evaluation_clip(session.shared_task(), rollouts.front(), cfg.output_dir + "/evaluation.gif", &why))
+          files += ",evaluation.gif";
+        else
+          std::fprintf(stderr, "hsbc_session: no evaluation clip: %s\n", why.c_str());
+      }
+      std::printf("wrote %s/{%s}\n", cfg.output_dir.c_str(), files.c_str());
+    }
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "hsbc_session: error: " << e.what() << "\n";

@@ -7,6 +7,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <sstream>
 
 using namespace hsbc;
 
@@ -277,4 +280,69 @@ TEST(ClosedLoop, WalkerAndHumanoidSessionsRunEndToEnd) {
     EXPECT_TRUE(std::isfinite(sum.oracle_return)) << task;
     EXPECT_EQ(s.learner().ensemble().input_dim(), s.task().feature_dim()) << task;
   }
+}
+
+// A task without a ground-truth reward (the reacher example, its true_reward removed), answered from outside: the
+// session runs; what needs a ground truth is NaN / null / empty, and a synthetic teacher is refused naming the key.
+TEST(ClosedLoop, ATaskWithoutARewardRunsAnsweredFromOutside) {
+  const std::string dir = HSBC_TEST_CONFIG_DIR;
+  const std::string out = ::testing::TempDir() + "/no_reward_session";
+  std::vector<std::string> ov{"task=reacher", "task_overrides.true_reward=~", "members=8", "rounds=3",
+                              "max_rollouts_per_round=3", "task_overrides.random_rounds=1", "task_overrides.train_length=60",
+                              "task_overrides.eval_length=30", "task_overrides.train_mppi.samples=32",
+                              "task_overrides.eval_mppi.samples=32", "output_dir=" + out};
+  {
+    SessionConfig c = load_session(dir + "/session.yaml", ov, dir);  // the default teacher, flips:2
+    try {
+      Session s(c);
+      ADD_FAILURE() << "a synthetic teacher on a task without a reward was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("task.true_reward: missing"), std::string::npos) << e.what();
+    }
+  }
+  ov.push_back("teacher=none");
+  const SessionConfig c = load_session(dir + "/session.yaml", ov, dir);
+  Session s(c);
+  EXPECT_FALSE(s.task().has_true_reward());
+  EXPECT_THROW(s.run_round(), std::logic_error);
+  for (int r = 0; r < c.rounds; ++r) {
+    s.begin_round();
+    while (!s.batch_complete()) {
+      for (const Query& q : s.next_queries()) {  // a person who likes the elbow bent
+        EXPECT_TRUE(q.first.true_reward.empty());
+        EXPECT_TRUE(std::isnan(q.first.mean_true_reward()));
+        const Answer a = q.first.qpos.row(1).mean() >= q.second.qpos.row(1).mean() ? Answer::kFirst : Answer::kSecond;
+        ASSERT_TRUE(s.give_answer(q.id, a, "person"));
+      }
+    }
+    const RoundRecord rec = s.end_round();
+    EXPECT_EQ(rec.false_labels, -1);
+    EXPECT_EQ(rec.answered, 10);
+  }
+  const SessionSummary sum = s.finish();
+  EXPECT_FALSE(sum.ground_truth);
+  EXPECT_TRUE(std::isnan(sum.learned_return));
+  EXPECT_TRUE(std::isnan(sum.oracle_return));
+  EXPECT_TRUE(std::isnan(sum.pearson));
+  EXPECT_TRUE(std::isfinite(sum.learned_reward_return));
+  EXPECT_GT(sum.label_agreement, 0.5);
+  EXPECT_EQ(sum.answerers, std::vector<std::string>{"person"});
+  ASSERT_EQ(s.last_evaluation().rollouts.size(), 1u);
+  EXPECT_EQ(s.last_evaluation().rollouts[0].length(), 30);
+  std::ifstream js(out + "/summary.json");
+  const std::string text((std::istreambuf_iterator<char>(js)), std::istreambuf_iterator<char>());
+  for (const char* k : {"\"oracle_return\": null", "\"pearson\": null", "\"learned_return\": null", "\"ground_truth\": false",
+                        "\"answerers\": [\"person\"]", "\"teacher\": \"none\""})
+    EXPECT_NE(text.find(k), std::string::npos) << k << " in\n" << text;
+  std::ifstream rows(out + "/rounds.csv");
+  std::string header, row;
+  std::getline(rows, header);
+  std::getline(rows, row);
+  std::vector<std::string> cols;
+  std::stringstream ss(row);
+  for (std::string f; std::getline(ss, f, ',');) cols.push_back(f);
+  while (cols.size() < 27) cols.push_back("");  // getline drops a last empty field
+  EXPECT_EQ(cols[11], "");  // false_labels
+  EXPECT_EQ(cols[24], "");  // eval_return
+  EXPECT_EQ(cols[25], "");  // eval_pearson
 }

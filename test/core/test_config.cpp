@@ -2,12 +2,11 @@
 // a non-zero exit from hsbc_session, never a crash).
 #include <gtest/gtest.h>
 
-#include <sys/wait.h>
-
 #include <cstdio>
 #include <fstream>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "run_command.hpp"
 
 using namespace hsbc;
 
@@ -24,21 +23,7 @@ std::string load_error(const std::vector<std::string>& overrides, const std::str
   return "";
 }
 
-struct RunResult {
-  int status;
-  std::string output;
-};
-RunResult run_session(const std::string& args) {
-  const std::string cmd = std::string(HSBC_SESSION_EXE) + " " + args + " 2>&1";
-  RunResult r{-1, ""};
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[512];
-  while (fgets(buf, sizeof buf, p)) r.output += buf;
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  return r;
-}
+RunResult run_session(const std::string& args) { return run_command(std::string(HSBC_SESSION_EXE) + " " + args); }
 
 std::string write_tmp(const std::string& name, const std::string& text) {
   const std::string p = ::testing::TempDir() + name;

@@ -12,6 +12,9 @@ namespace hsbc {
 
 /// Loads a task YAML; model_file relative paths resolve against the YAML file's directory.
 TaskSpec load_task_file(const std::string& path);
+/// A declared reward (a `true_reward:` block: expression, quantities, constants) stored under `name` in a YAML file
+/// of several, e.g. config/rewards/builtin_declared.yaml.
+RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name);
 
 /// Finds a task by name (config/tasks/<name>.yaml under the package's config directory) or by path.
 std::string resolve_task(const std::string& name_or_path, const std::string& config_dir);

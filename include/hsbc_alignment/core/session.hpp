@@ -23,6 +23,8 @@ namespace hsbc {
 struct SessionConfig {
   TaskSpec task;
   std::string method = "hsbc";        // hsbc | bt
+  /// The session's own synthetic teacher (teacher.hpp), which needs the task's ground-truth reward; "none": every
+  /// answer comes from outside (people, a teacher node, a replayed dataset) through give_answer / replay_round.
   std::string teacher = "flips:2";
   double gamma = 0.3;
   uint64_t seed = 1;
@@ -42,7 +44,9 @@ struct SessionConfig {
                                       // passing buffer-vs-buffer ones (false: all passing pairs shuffled together)
   int eval_every = 0;                 // evaluate every k rounds (0: only after the last round)
   int eval_rollouts = 1;
-  bool eval_oracle = true;
+  bool eval_oracle = true;            // also plan on the ground truth (when the task has one) for fraction_of_oracle
+  bool eval_clip = true;              // the session tools render the final evaluation rollout into
+                                      // <output_dir>/evaluation.gif (the core only keeps the rollout)
   double noise_start = 0.2, noise_decay = 0.002, noise_floor = 0.02;
   HsbcSettings hsbc;                  // members, gamma, beta are taken from the fields above / the task
   BtSettings bt;                      // members, temperature likewise
@@ -54,20 +58,26 @@ struct RoundRecord {
   bool random_policy = false;
   int rollouts = 0, unstable_rollouts = 0, dropped_samples = 0;
   int candidates = 0, fallback = 0;   // pairs above eta / pairs taken below it to fill the batch
-  int asked = 0, answered = 0, skipped = 0, equal = 0, false_labels = 0;
+  int asked = 0, answered = 0, skipped = 0, equal = 0;
+  int false_labels = 0;               // answers against the ground truth (-1: the task has none)
   int total_labels = 0;
   int survivors = 0;
   bool densified = false;
   int train_steps = 0;
   double loss = 0, mean_disagreement = 0, label_agreement = 0;
   double t_rollout = 0, t_query = 0, t_train = 0, t_eval = 0, t_round = 0, eta_seconds = 0;
-  double eval_return = std::numeric_limits<double>::quiet_NaN();
+  double eval_return = std::numeric_limits<double>::quiet_NaN();   // ground truth; NaN when not evaluated or none
   double eval_pearson = std::numeric_limits<double>::quiet_NaN();
+  double eval_learned_reward = std::numeric_limits<double>::quiet_NaN();  // the same rollout's return, learned reward
 };
 
 struct SessionSummary {
   int rounds = 0, labels = 0;
-  double learned_return = 0, learned_std = 0, pearson = 0;
+  bool ground_truth = true;           // false: the task has no ground-truth reward; its figures below are NaN
+  double learned_return = 0, learned_std = 0, pearson = 0;  // ground-truth return of the learned reward's policy
+  double learned_reward_return = 0;   // the same evaluation rollout's return under the learned reward
+  double label_agreement = 0;         // the final ensemble's agreement with every non-tie label
+  std::vector<std::string> answerers; // who gave the labels, in order of their first answer
   double oracle_return = std::numeric_limits<double>::quiet_NaN();
   double fraction_of_oracle = std::numeric_limits<double>::quiet_NaN();
   double wall_seconds = 0;
@@ -103,9 +113,12 @@ class Session {
   SessionSummary finish();
   EvalResult evaluate_learned();
   EvalResult evaluate_oracle();  // cached after the first call
+  /// The last evaluation (after finish(): the final one), with its rollouts, e.g. to render them.
+  const EvalResult& last_evaluation() const { return last_eval_; }
   const PreferenceLearner& learner() const { return *learner_; }
   PreferenceLearner& learner() { return *learner_; }
   const Task& task() const { return *task_; }
+  std::shared_ptr<const Task> shared_task() const { return task_; }
   MppiPlanner& planner() { return *planner_; }
   /// Where rollouts are planned (training and evaluation); nullptr: the session's own planner. The provider must
   /// plan on this session's task (results are the same whichever provider plans, see rollout_provider.hpp).

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "hsbc_alignment/core/reward_expression.hpp"
 #include "hsbc_alignment/core/rng.hpp"
 
 namespace hsbc {
@@ -66,7 +67,10 @@ struct TaskSpec {
   double start_qvel_noise = 0.0;
   int settle_steps = 0;             // zero-control mj_steps after the start state is drawn (e.g. lying down)
   std::vector<FeatureSpec> features;
-  std::string true_reward;          // name in the reward registry; empty when there is no ground truth
+  /// The ground-truth reward, optional (a session answered by people needs none): a C++ function of the reward
+  /// registry by name, or an expression declared in the task file (reward_expression.hpp); at most one of the two.
+  std::string true_reward;
+  RewardExpressionSpec true_reward_expression;
   int train_length = 100;           // control steps of a training rollout
   int eval_length = 200;            // control steps of an evaluation rollout
   int segment_length = 50;
@@ -125,6 +129,8 @@ class Task {
   int nq() const { return model_->nq; }
   int nv() const { return model_->nv; }
   bool has_true_reward() const { return static_cast<bool>(true_reward_); }
+  /// The declared ground-truth reward, when the task file declares one (nullptr otherwise).
+  const RewardExpression* declared_reward() const { return declared_reward_.get(); }
   std::vector<std::string> feature_names() const { return feature_names_; }
 
   DataPtr make_data() const;
@@ -155,6 +161,7 @@ class Task {
   std::vector<double> ctrl_lo_, ctrl_hi_;
   int feature_dim_ = 0;
   TrueRewardFn true_reward_;
+  std::shared_ptr<const RewardExpression> declared_reward_;
 };
 
 }  // namespace hsbc

@@ -15,24 +15,24 @@ struct Trajectory {
   uint64_t seed = 0;
   double dt = 0.0;                 // seconds per control step
   MatrixXf features;               // feature_dim x T
-  std::vector<double> true_reward; // T (zeros when the task has no ground truth)
+  std::vector<double> true_reward; // T; empty when the task has no ground-truth reward
   Eigen::MatrixXd qpos, qvel;      // nq x T, nv x T: the states x_t
   Eigen::MatrixXd actions;         // nu x T, normalised to [-1, 1]
   int dropped_samples = 0;         // MPPI sample rollouts dropped as unstable while planning this trajectory
   bool unstable = false;           // the executed simulation went unstable; the trajectory stops before it
   int length() const { return static_cast<int>(features.cols()); }
-  double true_return() const;
+  double true_return() const;      // NaN without a ground truth
 };
 
 /// A segment of a trajectory, copied out so it outlives the trajectory buffer.
 struct Segment {
   MatrixXf features;               // feature_dim x L
-  std::vector<double> true_reward; // L
+  std::vector<double> true_reward; // L; empty without a ground truth
   Eigen::MatrixXd qpos, qvel;      // for rendering / replay
   uint64_t traj_seed = 0;
   int start = 0;
   int length() const { return static_cast<int>(features.cols()); }
-  double mean_true_reward() const;
+  double mean_true_reward() const; // NaN without a ground truth
 };
 
 Segment make_segment(const Trajectory& t, int start, int length);

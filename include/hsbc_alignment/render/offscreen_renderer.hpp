@@ -51,6 +51,17 @@ class OffscreenRenderer {
 /// right, "2"), a frame every round(1/(fps dt)) steps; the shorter segment holds its last frame.
 std::vector<Image> render_query_frames(OffscreenRenderer& r, const Query& q, double dt, double fps);
 
+/// The frames of a whole rollout (e.g. the learned reward's evaluation rollout), a frame every round(1/(fps dt))
+/// steps, each captioned.
+std::vector<Image> render_trajectory_frames(OffscreenRenderer& r, const Trajectory& t, double fps,
+                                            const std::string& caption = "");
+
+/// Renders the evaluation rollout of a finished session into `path` (.gif or .mp4) at 320x240, 20 fps. Returns
+/// false, with the reason in *why, when it cannot (no OpenGL context, an unknown extension, ffmpeg failing): a
+/// session's results do not depend on its clip.
+bool write_evaluation_clip(std::shared_ptr<const Task> task, const Trajectory& t, const std::string& path,
+                           std::string* why = nullptr);
+
 /// Writes frames as a clip a person can open, by the path's extension: .gif (animated, looping) or .mp4 (H.264),
 /// encoded by ffmpeg (Debian's). The file appears complete or not at all (written aside, then renamed). Throws
 /// std::runtime_error with ffmpeg's message when encoding fails, std::invalid_argument for an unknown extension.

@@ -1,0 +1,155 @@
+// hsbc_task: checks a task file before a session is run on it.
+//   hsbc_task check TASK [--seed S] [--steps N]
+// TASK is a name under config/tasks/ or a path to a task YAML. Loads the task and its model, then prints what a
+// session will see: the model's size and timing, the actuators (the planner's actions), the reward-input features,
+// the ground-truth reward (registered, declared or none) with its quantities, a start state's features and reward,
+// and N control steps of random actions (stable or not, the reward's range). Exits 1 with the reason when the file,
+// the model, a feature or the reward is wrong.
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/rng.hpp"
+#include "hsbc_alignment/core/task.hpp"
+
+namespace {
+void usage() {
+  std::cerr << "usage: hsbc_task check TASK [--seed S] [--steps N]\n"
+               "  TASK: a name under config/tasks/ (e.g. reacher) or a path to a task YAML\n";
+}
+const char* integrator_name(int i) {
+  switch (i) {
+    case mjINT_EULER: return "Euler";
+    case mjINT_RK4: return "RK4";
+    default: return "implicit";
+  }
+}
+std::string name_of(const mjModel* m, int type, int id) {
+  const char* n = mj_id2name(m, type, id);
+  return n ? n : "#" + std::to_string(id);
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 3 || std::string(argv[1]) != "check") {
+    usage();
+    return argc >= 2 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") ? 0 : 2;
+  }
+  const std::string which = argv[2];
+  uint64_t seed = 1;
+  int steps = 200;
+  for (int i = 3; i < argc; ++i) {
+    const std::string a = argv[i];
+    try {
+      if (a == "--seed" && i + 1 < argc) {
+        seed = std::stoull(argv[++i]);
+      } else if (a == "--steps" && i + 1 < argc) {
+        steps = std::stoi(argv[++i]);
+        if (steps < 0) throw std::invalid_argument("negative");
+      } else {
+        std::cerr << "hsbc_task: unexpected argument '" << a << "'\n";
+        usage();
+        return 2;
+      }
+    } catch (const std::exception&) {
+      std::cerr << "hsbc_task: " << a << " needs a number >= 0, not '" << argv[i] << "'\n";
+      return 2;
+    }
+  }
+  try {
+    const std::string file = hsbc::resolve_task(which, hsbc::default_config_dir());
+    const hsbc::TaskSpec spec = hsbc::load_task_file(file);
+    const hsbc::Task task(spec);
+    const mjModel* m = task.model();
+    std::printf("task '%s' (%s)\n", spec.name.c_str(), file.c_str());
+    std::printf("model %s: nq %d, nv %d, nu %d, %d bodies, %d joints, %d sensors\n", spec.model_file.c_str(), m->nq, m->nv,
+                m->nu, m->nbody - 1, m->njnt, m->nsensor);
+    std::printf("timing: %.4g s x frame_skip %d = %.4g s a control step (%s%s); rollouts %d steps (train), %d (eval), "
+                "segments of %d\n",
+                m->opt.timestep, spec.frame_skip, m->opt.timestep * spec.frame_skip, integrator_name(m->opt.integrator),
+                (m->opt.disableflags & mjDSBL_CONTACT) ? ", contacts off" : "", spec.train_length, spec.eval_length,
+                spec.segment_length);
+    std::printf("actuators (the planner's actions, each in [-1, 1], mapped onto its ctrlrange):\n");
+    for (int a = 0; a < m->nu; ++a) {
+      const bool limited = m->actuator_ctrllimited[a];
+      const int target = m->actuator_trnid[2 * a];
+      std::string on = m->actuator_trntype[a] == mjTRN_JOINT ? "joint " + name_of(m, mjOBJ_JOINT, target) : "transmission";
+      std::printf("  %2d %-20s %-22s ctrlrange [%g, %g]%s\n", a, name_of(m, mjOBJ_ACTUATOR, a).c_str(), on.c_str(),
+                  limited ? m->actuator_ctrlrange[2 * a] : -1.0, limited ? m->actuator_ctrlrange[2 * a + 1] : 1.0,
+                  limited ? "" : " (not limited in the model: [-1, 1] is used)");
+    }
+    const auto names = task.feature_names();
+    std::printf("features (the learned reward's input, %d):", task.feature_dim());
+    for (size_t i = 0; i < names.size(); ++i) std::printf("%s%s", i % 6 == 0 ? "\n  " : ", ", names[i].c_str());
+    std::printf("\n");
+
+    hsbc::Rng rng(seed);
+    auto d = task.make_data();
+    task.reset(d.get(), rng);
+    std::vector<double> u(task.nu(), 0.0);
+    std::vector<float> f(task.feature_dim());
+    task.features(d.get(), u.data(), f.data());
+    std::printf("start state (seed %llu, zero action): features", static_cast<unsigned long long>(seed));
+    for (float v : f) std::printf(" %.4g", v);
+    std::printf("\n");
+    if (!task.has_true_reward()) {
+      std::printf("ground-truth reward: none. Sessions are answered by people (teacher: none, learn.launch "
+                  "teacher:=none); a synthetic teacher, the oracle and Pearson need one (task.true_reward)\n");
+    } else {
+      if (const hsbc::RewardExpression* r = task.declared_reward()) {
+        std::printf("ground-truth reward: declared: %s\n", r->expression().c_str());
+        const auto vals = r->values(d.get(), u.data());
+        for (size_t i = 0; i < vals.size(); ++i)
+          std::printf("  %-24s = %-28s %.6g at the start\n", r->variables()[i].c_str(), r->quantities()[i].c_str(), vals[i]);
+      } else {
+        std::printf("ground-truth reward: registered C++ function '%s'\n", spec.true_reward.c_str());
+      }
+      std::printf("  reward at the start state: %.6g\n", task.true_reward(d.get(), u.data()));
+    }
+    if (steps > 0) {
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
+      int done = 0;
+      bool stable = true;
+      for (; done < steps; ++done) {
+        for (auto& a : u) a = rng.uniform(-1, 1);
+        double r = 0;
+        if (!task.step(d.get(), u.data(), f.data(), task.has_true_reward() ? &r : nullptr)) {
+          stable = false;
+          break;
+        }
+        for (float v : f)
+          if (!std::isfinite(v)) stable = false;
+        if (task.has_true_reward()) {
+          if (!std::isfinite(r)) {
+            std::printf("random actions: the reward is not finite (%g) at step %d\n", r, done);
+            return 1;
+          }
+          lo = std::min(lo, r), hi = std::max(hi, r), sum += r;
+        }
+        if (!stable) break;
+      }
+      if (!stable) {
+        std::printf("random actions (seed %llu): the simulation went unstable at control step %d: check the model's "
+                    "timestep, frame_skip and actuator gains\n",
+                    static_cast<unsigned long long>(seed), done);
+        return 1;
+      }
+      std::printf("random actions (seed %llu): %d control steps, stable", static_cast<unsigned long long>(seed), steps);
+      if (task.has_true_reward()) std::printf("; reward min %.4g, mean %.4g, max %.4g", lo, sum / steps, hi);
+      std::printf("\n");
+    }
+    std::printf("ok: task '%s' is ready%s\n", spec.name.c_str(),
+                task.has_true_reward() ? "" : " for sessions answered by people (teacher: none)");
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hsbc_task: error: " << e.what() << "\n";
+    return 1;
+  }
+}

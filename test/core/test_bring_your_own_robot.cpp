@@ -1,0 +1,97 @@
+// The README's "Bring your own robot" steps on its example (config/tasks/reacher.yaml, models/reacher.xml): check the
+// task file, refuse a broken one with the reason, run a session with a synthetic teacher. The session answered by
+// people is the rostest no_reward_session.test.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iterator>
+
+#include "run_command.hpp"
+
+namespace {
+const std::string kConfig = HSBC_TEST_CONFIG_DIR;
+const std::string kTask = HSBC_TASK_EXE;
+
+std::string read(const std::string& path) {
+  std::ifstream f(path);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+// the example task file with one line replaced
+std::string broken_copy(const std::string& from, const std::string& to) {
+  std::string text = read(kConfig + "/tasks/reacher.yaml");
+  const auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  const std::string rel = "../../models/";  // the copy lives elsewhere: the model by its absolute path
+  if (text.find(rel) != std::string::npos) text.replace(text.find(rel), rel.size(), kConfig + "/../models/");
+  const std::string path = ::testing::TempDir() + "/broken_reacher.yaml";
+  std::ofstream(path) << text;
+  return path;
+}
+}  // namespace
+
+TEST(BringYourOwnRobot, CheckPrintsWhatASessionWillSee) {
+  const RunResult r = run_command(kTask + " check reacher");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* want : {"task 'reacher'", "nq 2, nv 2, nu 2", "0.02 s a control step", "shoulder_motor", "elbow_motor",
+                           "features (the learned reward's input, 8)", "sin:shoulder", "ctrl:elbow_motor",
+                           "ground-truth reward: declared", "site.fingertip.x", "reward at the start state",
+                           "200 control steps, stable", "ok: task 'reacher' is ready"})
+    EXPECT_NE(r.output.find(want), std::string::npos) << want << " in\n" << r.output;
+  // by path too, and the same for a task without a reward
+  const std::string no_reward = broken_copy("true_reward:", "unused_reward:");
+  RunResult n = run_command(kTask + " check " + no_reward);
+  EXPECT_EQ(n.status, 1) << n.output;  // the stray block is an unknown key
+  EXPECT_NE(n.output.find("task.unused_reward: unknown key"), std::string::npos) << n.output;
+  std::string text = read(no_reward);
+  text = text.substr(0, text.find("unused_reward:")) + text.substr(text.find("train_length:"));
+  std::ofstream(no_reward) << text;
+  n = run_command(kTask + " check " + no_reward);
+  EXPECT_EQ(n.status, 0) << n.output;
+  EXPECT_NE(n.output.find("ground-truth reward: none"), std::string::npos) << n.output;
+  EXPECT_NE(n.output.find("answered by people"), std::string::npos) << n.output;
+  std::remove(no_reward.c_str());
+}
+
+TEST(BringYourOwnRobot, ABrokenTaskFileIsRefusedWithTheReason) {
+  struct Case {
+    std::string from, to, why;
+  };
+  for (const Case& c : std::vector<Case>{
+           {"tip_x: site.fingertip.x", "tip_x: site.fingertp.x", "no site named 'fingertp'"},
+           {"(1 - 0.1 * (u1^2", "(1 - 0.1 * (u1^^2", "task.true_reward.expression"},
+           {"names: [shoulder, elbow]}\n  - {type: qvel", "names: [shoulder, wrist]}\n  - {type: qvel", "no joint named 'wrist'"},
+           {"../../models/reacher.xml", "../../models/no_such_arm.xml", "task.model_file: cannot open"},
+           {"frame_skip: 2", "frame_skip: 0", "task.frame_skip: must be >= 1"}}) {
+    const std::string path = broken_copy(c.from, c.to);
+    const RunResult r = run_command(kTask + " check " + path);
+    EXPECT_EQ(r.status, 1) << c.to << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.why), std::string::npos) << c.why << " in\n" << r.output;
+    EXPECT_EQ(r.output.find("ok: task"), std::string::npos) << r.output;
+    std::remove(path.c_str());
+  }
+  const RunResult r = run_command(kTask + " check no_such_task");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("unknown task 'no_such_task'"), std::string::npos) << r.output;
+}
+
+TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
+  const std::string out = ::testing::TempDir() + "/byo_reacher";
+  const RunResult r = run_command(std::string(HSBC_SESSION_EXE) + " --config " + kConfig +
+                                  "/session.yaml task=reacher rounds=4 members=8 max_rollouts_per_round=3 "
+                                  "task_overrides.random_rounds=2 task_overrides.eval_length=60 eval_clip=false "
+                                  "output_dir=" + out);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("task=reacher"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("final: learned return"), std::string::npos) << r.output;
+  const std::string summary = read(out + "/summary.json");
+  EXPECT_NE(summary.find("\"task\": \"reacher\""), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"ground_truth\": true"), std::string::npos) << summary;
+  EXPECT_EQ(summary.find("\"oracle_return\": null"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("\"labels\": 40"), std::string::npos) << summary;
+  // with people: teacher none is for the ROS session (hsbc_session asks its own teacher) and says so
+  const RunResult p = run_command(std::string(HSBC_SESSION_EXE) + " --config " + kConfig + "/session.yaml task=reacher teacher=none");
+  EXPECT_EQ(p.status, 1);
+  EXPECT_NE(p.output.find("learn.launch teacher:=none"), std::string::npos) << p.output;
+}
