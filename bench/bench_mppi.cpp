@@ -106,7 +106,31 @@ int main(int argc, char** argv) {
       } catch (const std::invalid_argument&) {  // no declared version of this reward: the rows are left out
       }
     }
-    std::vector<double> builtin_rate, declared_rate;
+    std::vector<double> builtin_rate, declared_rate, reward_ns[2];
+    // the reward alone: nanoseconds per evaluation on 1000 stored states of the task's random-action rollout
+    std::vector<hsbc::DataPtr> states;
+    {
+      hsbc::Rng srng(5);
+      auto sd = task->make_data();
+      task->reset(sd.get(), srng);
+      std::vector<double> uu(task->nu());
+      for (int i = 0; i < 1000; ++i) {
+        for (auto& x : uu) x = srng.uniform(-1, 1);
+        task->step(sd.get(), uu.data(), nullptr, nullptr);
+        states.push_back(task->make_data());
+        task->copy_state(sd.get(), states.back().get());
+        mj_forward(task->model(), states.back().get());
+      }
+    }
+    auto per_call_ns = [&](const hsbc::Task& t) {
+      const std::vector<double> uu(t.nu(), 0.3);
+      double sink = 0;
+      const auto t0 = Clock::now();
+      for (int rep = 0; rep < 200; ++rep)
+        for (const auto& s : states) sink += t.true_reward(s.get(), uu.data());
+      const double ns = 1e9 * std::chrono::duration<double>(Clock::now() - t0).count() / (200.0 * states.size());
+      return sink == -1 ? 0.0 : ns;  // keeps the sum alive
+    };
     std::vector<hsbc::Trajectory> oracle_runs[2];
     auto oracle = [&](std::shared_ptr<const hsbc::Task> t, std::vector<hsbc::Trajectory>& runs) {
       hsbc::MppiPlanner planner(t, 2);
@@ -128,9 +152,13 @@ int main(int argc, char** argv) {
       raw.push_back(raw_rate(r == 0 ? 1.5 : 0.75));
       for (auto& row : rows) mppi(row);
       gemm.push_back(gemm_rate());
-      if (declared) {
-        builtin_rate.push_back(oracle(task, oracle_runs[0]));
-        declared_rate.push_back(oracle(declared, oracle_runs[1]));
+      if (declared) {  // ABBA within the repeat, so that a drift in between hits both alike
+        const double b1 = oracle(task, oracle_runs[0]), d1 = oracle(declared, oracle_runs[1]);
+        const double d2 = oracle(declared, oracle_runs[1]), b2 = oracle(task, oracle_runs[0]);
+        builtin_rate.push_back(2 / (1 / b1 + 1 / b2));
+        declared_rate.push_back(2 / (1 / d1 + 1 / d2));
+        reward_ns[0].push_back(per_call_ns(*task));
+        reward_ns[1].push_back(per_call_ns(*declared));
       }
     }
     auto median = [](std::vector<double> v) {
@@ -194,12 +222,16 @@ int main(int argc, char** argv) {
       md << "\nMPPI on the ground-truth reward (the oracle's planning, training settings, 2 threads), the registered C++ "
             "function `"
          << spec.true_reward << "` against the same reward declared in YAML (config/rewards/builtin_declared.yaml):\n\n"
+         << "(each repeat: C++, declared, declared, C++; rates are the harmonic means of the two runs)\n\n"
          << "| reward | control steps/s |\n|---|---|\n";
       std::snprintf(buf, sizeof buf, "| C++ (registered) | %.2f |\n| declared (muParser) | %.2f |\n", median(builtin_rate),
                     median(declared_rate));
       md << buf;
       std::snprintf(buf, sizeof buf, "\ndeclared / C++: %.1f %%%s; the same trajectories: %s\n", 100 * median(ratio),
                     range(ratio, 100, " (%.1f-%.1f over the repeats)").c_str(), same ? "yes, bit for bit" : "NO");
+      md << buf;
+      std::snprintf(buf, sizeof buf, "\nthe reward alone, per evaluation (1 thread, 1000 states): C++ %.0f ns, declared %.0f ns\n",
+                    median(reward_ns[0]), median(reward_ns[1]));
       md << buf;
     }
     std::cout << md.str();

@@ -84,6 +84,8 @@ void read_mppi(const YAML::Node& n, const std::string& file, const std::string& 
   r.get("sigma", m.sigma);
   r.get("lambda", m.lambda);
   r.get("samples_per_chunk", m.samples_per_chunk);
+  r.get("method", m.method);
+  r.get("knots", m.knots);
   r.finish();
 }
 

@@ -14,6 +14,19 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 constexpr uint64_t kSampleStream = 0x53414D50;
 constexpr uint64_t kExploreStream = 0x4558504C;
 constexpr uint64_t kStartStream = 0x53544152;
+
+// Spline plans: P knots of nu values at times tau_j = j (H - 1) / (P - 1) control steps from now.
+double knot_time(int j, int P, int H) { return static_cast<double>(j) * (H - 1) / (P - 1); }
+// The plan's action at time tau (linear between knots; the last knot held beyond it).
+void spline_at(const double* knots, int P, int H, int nu, double tau, double* out) {
+  const double span = static_cast<double>(H - 1) / (P - 1);
+  const double x = std::max(0.0, tau) / span;
+  const int j = std::min(P - 2, static_cast<int>(x));
+  const double f = std::min(1.0, x - j);
+  const double* a = knots + static_cast<size_t>(j) * nu;
+  const double* b = a + nu;
+  for (int i = 0; i < nu; ++i) out[i] = a[i] + f * (b[i] - a[i]);
+}
 }  // namespace
 
 MppiPlanner::MppiPlanner(std::shared_ptr<const Task> task, int threads)
@@ -45,7 +58,9 @@ void MppiPlanner::plan_step(const RolloutRequest& req, const mjData* state, int 
   const int K = req.mppi.samples, H = req.mppi.horizon, nu = task.nu(), d = task.feature_dim();
   const int C = req.mppi.samples_per_chunk;
   const int chunks = (K + C - 1) / C;
-  samples_.resize(static_cast<size_t>(K) * H * nu);
+  const bool spline = req.mppi.method == "spline";
+  const int P = spline ? req.mppi.knots : H;  // parameters per actuator: knots, or every step's action
+  samples_.resize(static_cast<size_t>(K) * P * nu);
   returns_.assign(K, 0.0);
   const auto t0 = Clock::now();
   std::atomic<long long> dropped{0};
@@ -59,9 +74,18 @@ void MppiPlanner::plan_step(const RolloutRequest& req, const mjData* state, int 
     std::vector<double> true_r(learned ? 0 : static_cast<size_t>(nk) * H);
     std::vector<char> ok(nk, 1);
     const auto ts = Clock::now();
+    if (spline) w.actions.resize(static_cast<size_t>(H) * nu);
     for (int k = k0; k < k1; ++k) {
-      double* a = samples_.data() + static_cast<size_t>(k) * H * nu;
-      for (int i = 0; i < H * nu; ++i) a[i] = std::clamp(nominal[i] + req.mppi.sigma * rng.normal(), -1.0, 1.0);
+      double* a = samples_.data() + static_cast<size_t>(k) * P * nu;
+      if (spline && k == 0) {  // the nominal plan itself is a candidate
+        std::copy(nominal.begin(), nominal.end(), a);
+      } else {
+        for (int i = 0; i < P * nu; ++i) a[i] = std::clamp(nominal[i] + req.mppi.sigma * rng.normal(), -1.0, 1.0);
+      }
+      if (spline) {
+        for (int h = 0; h < H; ++h) spline_at(a, P, H, nu, h, w.actions.data() + static_cast<size_t>(h) * nu);
+        a = w.actions.data();
+      }
       task.copy_state(state, w.data.get());
       const int kk = k - k0;
       for (int h = 0; h < H; ++h) {
@@ -99,16 +123,16 @@ void MppiPlanner::plan_step(const RolloutRequest& req, const mjData* state, int 
   double best = -std::numeric_limits<double>::infinity();
   for (double r : returns_) best = std::max(best, r);
   if (std::isfinite(best)) {
-    std::vector<double> mean(static_cast<size_t>(H) * nu, 0.0);
+    std::vector<double> mean(static_cast<size_t>(P) * nu, 0.0);
     double wsum = 0;
     for (int k = 0; k < K; ++k) {
       if (!std::isfinite(returns_[k])) continue;
       const double wk = std::exp(-(best - returns_[k]) / req.mppi.lambda);
       wsum += wk;
-      const double* a = samples_.data() + static_cast<size_t>(k) * H * nu;
-      for (int i = 0; i < H * nu; ++i) mean[i] += wk * a[i];
+      const double* a = samples_.data() + static_cast<size_t>(k) * P * nu;
+      for (int i = 0; i < P * nu; ++i) mean[i] += wk * a[i];
     }
-    for (int i = 0; i < H * nu; ++i) nominal[i] = mean[i] / wsum;
+    for (int i = 0; i < P * nu; ++i) nominal[i] = mean[i] / wsum;
   }
   counters_.dropped_samples += dropped.load();
   counters_.wall_seconds += seconds_since(t0);
@@ -140,7 +164,9 @@ Trajectory MppiPlanner::run(const RolloutRequest& req, mjData* env) {
   traj.actions.resize(nu, T);
 
   Rng explore(mix_seed(req.seed, kExploreStream));
-  std::vector<double> nominal(static_cast<size_t>(req.mppi.horizon) * nu, 0.0);
+  const bool spline = req.mode == PolicyMode::kMppi && req.mppi.method == "spline";
+  const int P = spline ? req.mppi.knots : req.mppi.horizon;
+  std::vector<double> nominal(static_cast<size_t>(P) * nu, 0.0), shifted(nominal.size());
   std::vector<double> u(nu, 0.0);
   int done = 0;
   for (int t = 0; t < T; ++t) {
@@ -166,8 +192,15 @@ Trajectory MppiPlanner::run(const RolloutRequest& req, mjData* env) {
       break;
     }
     if (req.mode == PolicyMode::kMppi) {
-      std::rotate(nominal.begin(), nominal.begin() + nu, nominal.end());
-      std::fill(nominal.end() - nu, nominal.end(), 0.0);
+      if (spline) {  // the knots move one step along the plan (the last one held)
+        for (int j = 0; j < P; ++j)
+          spline_at(nominal.data(), P, req.mppi.horizon, nu, knot_time(j, P, req.mppi.horizon) + 1.0,
+                    shifted.data() + static_cast<size_t>(j) * nu);
+        nominal.swap(shifted);
+      } else {
+        std::rotate(nominal.begin(), nominal.begin() + nu, nominal.end());
+        std::fill(nominal.end() - nu, nominal.end(), 0.0);
+      }
     }
     if (req.progress && !req.progress(done, *env)) break;
   }

@@ -75,6 +75,9 @@ void MppiSettings::validate(const std::string& prefix) const {
   if (!(sigma >= 0.0) || !std::isfinite(sigma)) bad(prefix + ".sigma", "must be finite and >= 0");
   if (!(lambda > 0.0) || !std::isfinite(lambda)) bad(prefix + ".lambda", "must be finite and > 0");
   if (samples_per_chunk < 1) bad(prefix + ".samples_per_chunk", "must be >= 1");
+  if (method != "mppi" && method != "spline") bad(prefix + ".method", "unknown planner '" + method + "' (mppi, spline)");
+  if (method == "spline" && (knots < 2 || knots > horizon))
+    bad(prefix + ".knots", "must be in [2, horizon] (" + std::to_string(horizon) + ")");
 }
 
 void CameraSpec::validate() const {

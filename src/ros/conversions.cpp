@@ -183,6 +183,8 @@ hsbc_alignment::PlanTrajectoryGoal to_goal(const hsbc::RolloutRequest& r, const 
   g.sigma = r.mppi.sigma;
   g.temperature = r.mppi.lambda;
   g.samples_per_chunk = r.mppi.samples_per_chunk;
+  g.planner = r.mppi.method;
+  g.knots = r.mppi.knots;
   g.random_hold = r.random_hold;
   return g;
 }
@@ -213,6 +215,8 @@ hsbc::RolloutRequest from_goal(const hsbc_alignment::PlanTrajectoryGoal& g, std:
   r.mppi.lambda = g.temperature;
   if (r.mode == hsbc::PolicyMode::kMppi && !(g.temperature > 0)) bad("goal.temperature", "must be > 0");
   r.mppi.samples_per_chunk = g.samples_per_chunk > 0 ? g.samples_per_chunk : 16;
+  r.mppi.method = g.planner.empty() ? "mppi" : g.planner;
+  if (g.knots > 0) r.mppi.knots = g.knots;
   r.random_hold = g.random_hold > 0 ? g.random_hold : 10;
   if (r.mode == hsbc::PolicyMode::kMppi) r.mppi.validate("goal");
   return r;

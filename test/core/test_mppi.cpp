@@ -103,3 +103,68 @@ TEST(Mppi, RejectsMismatchedEnsembles) {
   req.length = 2;
   EXPECT_THROW(planner.rollout(req), std::invalid_argument);
 }
+
+TEST(SplinePlanner, SwingsTheCartpoleUpWithAFractionOfTheSamples) {
+  // 32 samples on 5 knots over the horizon, against the reference evaluation MPPI's 512 samples of every step
+  // (how the two compare over more seeds and tasks: hsbc_bench_oracle, bench/results/oracle_*.md)
+  MppiPlanner planner(cartpole(), 2);
+  RolloutRequest req;
+  req.mppi = cartpole()->spec().eval_mppi;
+  req.mppi.method = "spline";
+  req.mppi.samples = 32;
+  req.mppi.knots = 5;
+  req.length = 200;
+  req.seed = 1;
+  const Trajectory t = planner.rollout(req);
+  ASSERT_EQ(t.length(), 200);
+  EXPECT_GT(t.true_return(), 125.0);
+  double upright = 0;
+  for (int i = 150; i < 200; ++i) upright += t.features(2, i) / 50.0;
+  EXPECT_GT(upright, 0.95);
+  EXPECT_EQ(planner.counters().sim_steps, 200LL * 32 * req.mppi.horizon * cartpole()->spec().frame_skip);
+}
+
+TEST(SplinePlanner, BitIdenticalWithOneOrTwoThreadsAndKeepsItsPlanBetweenSteps) {
+  RewardEnsemble ens(4, cartpole()->feature_dim(), 3);
+  RolloutRequest req;
+  req.ensemble = &ens;
+  req.mppi = cartpole()->spec().train_mppi;
+  req.mppi.method = "spline";
+  req.mppi.samples = 40;  // a ragged last chunk
+  req.mppi.knots = 3;
+  req.length = 25;
+  req.seed = 11;
+  MppiPlanner one(cartpole(), 1), two(cartpole(), 2);
+  const Trajectory a = one.rollout(req), b = two.rollout(req);
+  ASSERT_EQ(a.length(), 25);
+  EXPECT_TRUE((a.qpos.array() == b.qpos.array()).all());
+  EXPECT_TRUE((a.actions.array() == b.actions.array()).all());
+  // actions come from a smooth plan: consecutive actions differ far less than MPPI's per-step samples do
+  double spline_jump = 0, mppi_jump = 0;
+  RolloutRequest plain = req;
+  plain.mppi.method = "mppi";
+  const Trajectory c = one.rollout(plain);
+  for (int i = 1; i < 25; ++i) {
+    spline_jump += std::abs(a.actions(0, i) - a.actions(0, i - 1));
+    mppi_jump += std::abs(c.actions(0, i) - c.actions(0, i - 1));
+  }
+  EXPECT_LT(spline_jump, mppi_jump);
+}
+
+TEST(SplinePlanner, SettingsAreChecked) {
+  MppiSettings m;
+  m.method = "spline";
+  m.knots = 1;
+  EXPECT_THROW(m.validate("p"), std::invalid_argument);
+  m.knots = m.horizon + 1;
+  EXPECT_THROW(m.validate("p"), std::invalid_argument);
+  m.knots = 3;
+  EXPECT_NO_THROW(m.validate("p"));
+  m.method = "cem";
+  try {
+    m.validate("task.eval_mppi");
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("task.eval_mppi.method: unknown planner 'cem'"), std::string::npos) << e.what();
+  }
+}

@@ -175,3 +175,25 @@ TEST(PreferenceStore, AnswerNamesParse) {
   EXPECT_EQ(a, Answer::kSkip);
   EXPECT_FALSE(parse_answer("maybe", a));
 }
+
+TEST(PreferenceStore, SegmentsWithoutAGroundTruthStayWithoutOne) {
+  // a task with no ground-truth reward: its segments carry no true rewards, and read back without any (not zeros)
+  TempFile f;
+  Rng rng(4);
+  Query q = random_query(0, rng);
+  q.first.true_reward.clear();
+  q.second.true_reward.clear();
+  {
+    PreferenceStore store(f.path);
+    ASSERT_TRUE(store.submit({q}, 0, 1.0, 0).ok);
+    ASSERT_TRUE(store.answer(0, Answer::kSecond, "alice", 2.0).ok);
+  }
+  EXPECT_NE(f.text().find(" nan nan nan nan nan "), std::string::npos) << f.text();
+  const DatasetContents c = read_dataset(f.path);
+  ASSERT_EQ(c.answers.size(), 1u);
+  EXPECT_TRUE(c.answers[0].query.first.true_reward.empty());
+  EXPECT_TRUE(c.answers[0].query.second.true_reward.empty());
+  EXPECT_EQ(c.answers[0].query.first.features, q.first.features);
+  EXPECT_EQ(c.answers[0].query.second.qvel, q.second.qvel);
+  EXPECT_EQ(c.dropped_lines, 0);
+}

@@ -167,6 +167,13 @@ TEST(Conversions, RolloutRequestsRoundTripThroughGoals) {
   EXPECT_EQ(b.seed, r.seed);
   EXPECT_EQ(b.exploration_noise, 0.15);
   EXPECT_EQ(b.random_hold, 4);
+  EXPECT_EQ(b.mppi.method, "mppi");
+  r.mppi.method = "spline";  // the planner travels with the goal
+  r.mppi.knots = 5;
+  const hsbc::RolloutRequest s = from_goal(to_goal(r, "fp"), held);
+  EXPECT_EQ(s.mppi.method, "spline");
+  EXPECT_EQ(s.mppi.knots, 5);
+  r.mppi.method = "mppi";
   r.ensemble = nullptr;
   EXPECT_EQ(to_goal(r, "").reward, hsbc_alignment::PlanTrajectoryGoal::GROUND_TRUTH);
   EXPECT_EQ(from_goal(to_goal(r, ""), held).ensemble, nullptr);

@@ -63,6 +63,7 @@ class MppiPlanner {
     MlpWorkspace ws;
     MatrixXf feats;
     AlignedFloats rewards;
+    std::vector<double> actions;  // spline: a sample's interpolated H x nu actions
     double sim_s = 0, reward_s = 0;
     long long steps = 0, states = 0;
   };

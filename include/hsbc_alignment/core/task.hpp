@@ -35,12 +35,19 @@ struct JointValue {
   std::vector<double> values;
 };
 
+/// The sampling planner. "mppi" (the reference): K action sequences of H steps, each step's action sampled around
+/// the nominal plan. "spline": each sample is a few knots (`knots`, spread evenly over the horizon, actions between
+/// them linearly interpolated) perturbed around the nominal knots, with the nominal itself kept as sample 0; the
+/// weighted mean of the knots is the next nominal (with a small lambda, close to keeping the best sample: MuJoCo
+/// MPC's predictive sampling). Far fewer samples plan as well, so a control step costs far fewer mj_steps.
 struct MppiSettings {
   int samples = 256;        // K
   int horizon = 20;         // H, control steps
   double sigma = 1.0;       // sampling std
   double lambda = 0.01;     // temperature
   int samples_per_chunk = 16;  // work unit of the thread pool (fixed: results never depend on thread count)
+  std::string method = "mppi";  // mppi | spline
+  int knots = 3;            // spline: knots over the horizon (2..horizon)
   void validate(const std::string& prefix) const;
 };
 
