@@ -46,6 +46,7 @@ add_library(hsbc_core
   src/core/rollout_provider.cpp
   src/core/evaluation.cpp
   src/core/session.cpp
+  src/core/checkpoint.cpp
   src/core/preference_store.cpp
 )
 target_include_directories(hsbc_core PUBLIC include)

@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "hsbc_alignment/core/fnv.hpp"
+
 namespace hsbc {
 
 std::vector<Trajectory> plan_all(RolloutProvider& provider, const std::vector<RolloutRequest>& requests) {
@@ -20,25 +22,6 @@ std::vector<Trajectory> LocalRolloutProvider::plan(const std::vector<RolloutRequ
   for (const auto& r : requests) out.push_back(planner_.rollout(r));
   return out;
 }
-
-namespace {
-struct Fnv {
-  uint64_t h = 1469598103934665603ull;
-  void bytes(const void* p, size_t n) {
-    const auto* c = static_cast<const unsigned char*>(p);
-    for (size_t i = 0; i < n; ++i) h = (h ^ c[i]) * 1099511628211ull;
-  }
-  void str(const std::string& s) {
-    const uint64_t n = s.size();
-    bytes(&n, sizeof n);
-    bytes(s.data(), s.size());
-  }
-  template <class T>
-  void pod(const T& v) {
-    bytes(&v, sizeof v);
-  }
-};
-}  // namespace
 
 std::string task_fingerprint(const Task& task) {
   Fnv f;

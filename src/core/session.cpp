@@ -1,5 +1,7 @@
 #include "hsbc_alignment/core/session.hpp"
 
+#include "hsbc_alignment/core/checkpoint.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -107,9 +109,7 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
     labels_csv_.open(cfg_.output_dir + "/labels.csv");
     if (!csv_ || !labels_csv_) bad("output_dir", "cannot write into '" + cfg_.output_dir + "'");
     csv_ << csv_header() << '\n' << std::flush;
-    labels_csv_ << "query_id,round,batch,answer,answerer,disagreement,first_seed,first_start,second_seed,second_start,"
-                   "first_true_mean,second_true_mean\n"
-                << std::flush;
+    labels_csv_ << labels_csv_header() << '\n' << std::flush;
   }
 }
 
@@ -126,6 +126,20 @@ std::string Session::csv_header() {
   return "round,random_policy,rollouts,unstable_rollouts,dropped_samples,candidates,fallback,asked,answered,skipped,"
          "equal,false_labels,total_labels,survivors,densified,train_steps,loss,mean_disagreement,label_agreement,"
          "t_rollout,t_query,t_train,t_eval,t_round,eval_return,eval_pearson";
+}
+
+std::string Session::labels_csv_header() {
+  return "query_id,round,batch,answer,answerer,disagreement,first_seed,first_start,second_seed,second_start,"
+         "first_true_mean,second_true_mean";
+}
+
+std::string Session::labels_csv_row(const LabeledQuery& l) {
+  std::ostringstream os;
+  os << l.query.id << ',' << l.query.round << ',' << l.batch << ',' << answer_name(l.answer) << ',' << l.answerer << ','
+     << num(l.query.disagreement) << ',' << l.query.first.traj_seed << ',' << l.query.first.start << ','
+     << l.query.second.traj_seed << ',' << l.query.second.start << ',' << num(l.query.first.mean_true_reward()) << ','
+     << num(l.query.second.mean_true_reward());
+  return os.str();
 }
 
 std::string Session::csv_row(const RoundRecord& r) {
@@ -290,13 +304,7 @@ RoundRecord Session::end_round() {
   const int first_new = static_cast<int>(learner_->labels().size());
   if (!batch.empty()) learner_->add_batch(batch);
   const auto& labels = learner_->labels();
-  for (size_t i = first_new; i < labels.size() && labels_csv_.is_open(); ++i) {
-    const auto& l = labels[i];
-    labels_csv_ << l.query.id << ',' << l.query.round << ',' << l.batch << ',' << answer_name(l.answer) << ','
-                << l.answerer << ',' << num(l.query.disagreement) << ',' << l.query.first.traj_seed << ','
-                << l.query.first.start << ',' << l.query.second.traj_seed << ',' << l.query.second.start << ','
-                << num(l.query.first.mean_true_reward()) << ',' << num(l.query.second.mean_true_reward()) << '\n';
-  }
+  for (size_t i = first_new; i < labels.size() && labels_csv_.is_open(); ++i) labels_csv_ << labels_csv_row(labels[i]) << '\n';
   if (labels_csv_.is_open()) labels_csv_.flush();
 
   const auto tt = Clock::now();
@@ -320,6 +328,8 @@ RoundRecord Session::end_round() {
   elapsed_ += rec.t_round;
   rec.eta_seconds = elapsed_ / round_ * (cfg_.rounds - round_);
   if (csv_.is_open()) csv_ << csv_row(rec) << '\n' << std::flush;
+  records_.push_back(rec);
+  if (!cfg_.output_dir.empty()) write_checkpoint_file(checkpoint_path(cfg_.output_dir), encode_checkpoint(checkpoint()));
   return rec;
 }
 

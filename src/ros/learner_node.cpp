@@ -9,6 +9,7 @@
 #include <hsbc_alignment/SubmitQueries.h>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/dataset_bag.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
@@ -51,14 +52,8 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   replay_path_ = param_or<std::string>(pnh, "replay", "");
   if (!replay_path_.empty()) {
     if (resume) throw std::invalid_argument("parameters ~replay and ~resume exclude each other");
-    const hsbc::DatasetContents c = is_bag_path(replay_path_) ? read_dataset_bag(replay_path_) : hsbc::read_dataset(replay_path_);
-    std::map<int64_t, int> round_of;
-    for (const auto& q : c.queries) round_of[q.query.id] = q.query.round;
-    for (const auto& a : c.answers) replay_[round_of[a.query.id]].push_back(a);
+    replay_ = hsbc::recorded_rounds(is_bag_path(replay_path_) ? read_dataset_bag(replay_path_) : hsbc::read_dataset(replay_path_));
     if (replay_.empty()) throw std::invalid_argument("parameter ~replay: '" + replay_path_ + "' holds no answer");
-    for (auto& kv : replay_)
-      std::stable_sort(kv.second.begin(), kv.second.end(),
-                       [](const hsbc::LabeledQuery& x, const hsbc::LabeledQuery& y) { return x.query.id < y.query.id; });
     overrides.push_back("rounds=" + std::to_string(replay_.size()));
   }
   cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
@@ -69,9 +64,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     settings << "config " << config << "\n";
     for (const auto& o : overrides) settings << o << "\n";
     const std::string settings_path = cfg_.output_dir + "/learner_args.txt";
-    std::ifstream probe(cfg_.output_dir + "/rounds.csv");
-    const bool used = probe && probe.peek() != std::ifstream::traits_type::eof();
-    if (!resume && used)
+    if (!resume && hsbc::Session::holds_session(cfg_.output_dir))
       throw std::invalid_argument("session_dir '" + cfg_.output_dir +
                                   "' already holds a session (rounds.csv); resume it (resume:=true) or choose another directory");
     if (resume) {
@@ -81,12 +74,20 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       if (in && before.str() != settings.str())
         throw std::invalid_argument("~resume: the settings differ from the session's (" + settings_path + "):\n" +
                                     before.str() + "now:\n" + settings.str());
-      load_recorded(param_or<std::string>(pnh, "dataset", cfg_.output_dir + "/preferences.log"));
     }
     hsbc::Session::make_output_dir(cfg_.output_dir);
     std::ofstream(settings_path) << settings.str();
   }
-  session_ = std::make_unique<hsbc::Session>(cfg_);
+  std::string resumed;
+  if (resume) {  // from the checkpoint; the open round takes the dataset's answers to its queries
+    session_ = hsbc::Session::resume(cfg_, &resumed);  // a refused checkpoint: the exception names the reason
+    const std::string dataset = param_or<std::string>(pnh, "dataset", cfg_.output_dir + "/preferences.log");
+    recorded_ = hsbc::RecordedAnswers::read(dataset);
+    ROS_INFO("learner: resume: %s; %zu recorded queries in %s, %zu answered", resumed.c_str(), recorded_.queries(),
+             dataset.c_str(), recorded_.answered());
+  } else {
+    session_ = std::make_unique<hsbc::Session>(cfg_);
+  }
   std::vector<std::string> planner_actions;
   const int n_planners = param_or<int>(pnh, "planners", 0);
   if (n_planners < 0) throw std::invalid_argument("parameter " + pnh.resolveName("planners") + " must be >= 0");
@@ -122,52 +123,8 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   pending_sub_ = nh.subscribe(server_ + "/pending_queries", 10, &LearnerNode::on_pending, this);
   submit_client_ = nh.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
   ensemble_snapshot_ = std::make_unique<hsbc::RewardEnsemble>(session_->learner().ensemble());
-  set_state("starting", "waiting for " + server_);
-}
-
-void LearnerNode::load_recorded(const std::string& dataset) {
-  std::ifstream probe(dataset);
-  if (!probe) {
-    ROS_WARN("learner: resume: no dataset at %s; starting from the first round", dataset.c_str());
-    return;
-  }
-  const hsbc::DatasetContents c = hsbc::read_dataset(dataset);
-  for (const auto& q : c.queries) recorded_[q.query.id].query = q.query;
-  for (const auto& a : c.answers) {
-    Recorded& r = recorded_[a.query.id];
-    r.answered = true;
-    r.answer = a.answer;
-    r.answerer = a.answerer;
-  }
-  for (int64_t id : c.expired) {  // expired unanswered: asked again
-    auto it = recorded_.find(id);
-    if (it != recorded_.end() && !it->second.answered) recorded_.erase(it);
-  }
-  ROS_INFO("learner: resume: %zu recorded queries, %zu answered", recorded_.size(), c.answers.size());
-}
-
-std::vector<hsbc::Query> LearnerNode::replay(std::vector<hsbc::Query> qs) {
-  if (recorded_.empty()) return qs;
-  std::vector<hsbc::Query> ask;
-  for (auto& q : qs) {
-    auto it = recorded_.find(q.id);
-    if (it == recorded_.end()) {
-      ask.push_back(std::move(q));
-      continue;
-    }
-    const hsbc::Query& r = it->second.query;
-    if (r.first.traj_seed != q.first.traj_seed || r.first.start != q.first.start ||
-        r.second.traj_seed != q.second.traj_seed || r.second.start != q.second.start)
-      throw std::runtime_error("resume: query " + std::to_string(q.id) +
-                               " is not the recorded one (were the settings or the build changed?)");
-    if (it->second.answered) {
-      std::string why;
-      if (!session_->give_answer(q.id, it->second.answer, it->second.answerer, &why))
-        throw std::runtime_error("resume: recorded answer to query " + std::to_string(q.id) + " refused: " + why);
-    }  // else: asked before the crash and still pending at the server: its answer will come
-    recorded_.erase(it);
-  }
-  return ask;
+  status_.round = session_->rounds_done();
+  set_state("starting", (resumed.empty() ? "" : resumed + "; ") + "waiting for " + server_);
 }
 
 void LearnerNode::on_answer(const hsbc_alignment::Answer::ConstPtr& m) {
@@ -374,7 +331,7 @@ int LearnerNode::run() {
       while (ros::ok()) {
         collect_answers();
         if (session_->batch_complete()) break;
-        if (unsent.empty()) unsent = replay(session_->next_queries());
+        if (unsent.empty()) unsent = recorded_.give(*session_, session_->next_queries());
         if (session_->batch_complete()) continue;
         if (!unsent.empty()) {
           if (submit(unsent, unsent.front().id)) {

@@ -1,20 +1,28 @@
 // hsbc_session: a complete learning session without ROS.
-//   hsbc_session [--config FILE] [key=value ...]
+//   hsbc_session [--config FILE] [key=value ...] [resume=true] [stop_after=K]
 // Keys as in config/session.yaml (task, method, teacher, gamma, seed, rounds, threads, output_dir, ...).
+// resume=true continues the session in output_dir from its checkpoint (or starts it when there is none); without
+// it, an output_dir that already holds a session is refused. stop_after=K stops after round K without the final
+// evaluation, as if killed there (for tests and benchmarks of resume).
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/core/session.hpp"
 
 namespace {
 void usage() {
-  std::cerr << "usage: hsbc_session [--config FILE] [key=value ...]\n"
+  std::cerr << "usage: hsbc_session [--config FILE] [key=value ...] [resume=true] [stop_after=K]\n"
                "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
                "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
                "  teachers: oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E +equal:DELTA +skip:THRESH\n";
@@ -30,7 +38,10 @@ std::string fmt_time(double s) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  const auto t_start = std::chrono::steady_clock::now();
   std::string config;
+  bool resume = false;
+  long stop_after = -1;
   std::vector<std::string> overrides;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -43,6 +54,15 @@ int main(int argc, char** argv) {
         return 2;
       }
       config = argv[++i];
+    } else if (a == "resume=true" || a == "resume=false" || a == "--resume") {
+      resume = a != "resume=false";
+    } else if (a.rfind("stop_after=", 0) == 0) {
+      char* end = nullptr;
+      stop_after = std::strtol(a.c_str() + 11, &end, 10);
+      if (*end != '\0' || end == a.c_str() + 11 || stop_after < 0) {
+        std::cerr << "hsbc_session: stop_after must be a round count >= 0, not '" << (a.c_str() + 11) << "'\n";
+        return 2;
+      }
     } else if (a.find('=') != std::string::npos) {
       overrides.push_back(a);
     } else {
@@ -53,12 +73,24 @@ int main(int argc, char** argv) {
   }
   try {
     const hsbc::SessionConfig cfg = hsbc::load_session(config, overrides, hsbc::default_config_dir());
-    hsbc::Session session(cfg);
+    std::unique_ptr<hsbc::Session> owned;
+    if (resume) {
+      std::string note;
+      owned = hsbc::Session::resume(cfg, &note);
+      std::printf("hsbc_session: %s in %.3fs\n", note.c_str(),
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
+    } else {
+      if (!cfg.output_dir.empty() && hsbc::Session::holds_session(cfg.output_dir))
+        throw std::invalid_argument("output_dir '" + cfg.output_dir +
+                                    "' already holds a session; resume it (resume=true) or choose another directory");
+      owned = std::make_unique<hsbc::Session>(cfg);
+    }
+    hsbc::Session& session = *owned;
     std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%.3g seed=%llu rounds=%d threads=%d M=%d N=%d\n",
                 cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma,
                 static_cast<unsigned long long>(cfg.seed), cfg.rounds, cfg.threads, cfg.members, cfg.batch_size);
     std::fflush(stdout);
-    const auto summary = session.run([&](const hsbc::RoundRecord& r) {
+    auto on_round = [&](const hsbc::RoundRecord& r) {
       std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %d) survivors %2d/%d disagree %.2f "
                   "agree %.3f | rollouts %d (%.1fs) query %.2fs train %.2fs (%d steps)%s | eta %s\n",
                   r.round + 1, cfg.rounds, r.random_policy ? "rand" : "mppi", r.answered, r.total_labels, r.skipped,
@@ -67,7 +99,14 @@ int main(int argc, char** argv) {
                   std::isfinite(r.eval_return) ? (" eval " + std::to_string(r.eval_return)).c_str() : "",
                   fmt_time(r.eta_seconds).c_str());
       std::fflush(stdout);
-    });
+    };
+    const int last = stop_after >= 0 ? static_cast<int>(std::min<long>(stop_after, cfg.rounds)) : cfg.rounds;
+    while (session.rounds_done() < last) on_round(session.run_round());
+    if (session.rounds_done() < cfg.rounds) {
+      std::printf("stopped after round %d (stop_after); continue with resume=true\n", session.rounds_done());
+      return 0;
+    }
+    const auto summary = session.finish();
     std::printf("final: learned return %.1f, oracle %.1f, fraction %.3f, pearson %.3f, survivors %d, labels %d, wall %s\n",
                 summary.learned_return, summary.oracle_return, summary.fraction_of_oracle, summary.pearson,
                 summary.final_survivors, summary.labels, fmt_time(summary.wall_seconds).c_str());

@@ -36,6 +36,9 @@ class QueryGenerator {
   const QuerySettings& settings() const { return s_; }
   size_t buffered() const { return buffer_.size(); }
   void clear() { buffer_.clear(); }
+  /// The buffered trajectories, newest first (checkpoints save them; restore_buffer puts them back).
+  const std::deque<std::shared_ptr<const Trajectory>>& buffer() const { return buffer_; }
+  void restore_buffer(std::deque<std::shared_ptr<const Trajectory>> b) { buffer_ = std::move(b); }
 
  private:
   std::vector<Query> score(std::vector<std::pair<Segment, Segment>>& pairs, const RewardEnsemble& e);

@@ -69,6 +69,19 @@ class Rng {
     return r * std::cos(a);
   }
   bool bernoulli(double p) { return uniform() < p; }
+  /// The whole state (xoshiro words and the Box-Muller spare), for checkpoints: set_state(state()) continues the
+  /// stream exactly.
+  struct State {
+    uint64_t s[4];
+    bool has_spare;
+    double spare;
+  };
+  State state() const { return State{{s_[0], s_[1], s_[2], s_[3]}, has_spare_, spare_}; }
+  void set_state(const State& st) {
+    for (int i = 0; i < 4; ++i) s_[i] = st.s[i];
+    has_spare_ = st.has_spare;
+    spare_ = st.spare;
+  }
   template <class Vec>
   void shuffle(Vec& v) {
     for (size_t i = v.size(); i > 1; --i) {

@@ -74,6 +74,8 @@ struct SessionSummary {
   int final_survivors = 0;
 };
 
+struct SessionCheckpoint;  // checkpoint.hpp
+
 class Session {
  public:
   explicit Session(const SessionConfig& cfg);
@@ -120,8 +122,25 @@ class Session {
   static std::string csv_header();
   static std::string csv_row(const RoundRecord& r);
 
+  /// Continues the session in cfg.output_dir from its checkpoint (checkpoint.hpp), written after every round: no
+  /// round is run again, and the session goes on as if never interrupted, bit for bit (rounds.csv and labels.csv
+  /// are rewritten from the checkpoint, so they end as an uninterrupted session's). Without a checkpoint it starts
+  /// at round 0. A checkpoint of another format version, build or settings (all but threads and output_dir), or a
+  /// truncated or corrupted one is refused with a CheckpointError naming the reason, before any file is changed.
+  /// note (if given) says what was done, for the log.
+  static std::unique_ptr<Session> resume(const SessionConfig& cfg, std::string* note = nullptr);
+  /// Whether dir holds a session (a checkpoint, or a rounds.csv): a fresh one there is refused.
+  static bool holds_session(const std::string& dir);
+  static std::string checkpoint_path(const std::string& dir) { return dir + "/checkpoint.bin"; }
+  /// The state between two rounds, as a checkpoint holds it (throws std::logic_error while a round is open).
+  SessionCheckpoint checkpoint() const;
+  const std::vector<RoundRecord>& records() const { return records_; }
+
  private:
   void write_outputs(const SessionSummary& s);
+  void restore(const SessionCheckpoint& c);
+  static std::string labels_csv_header();
+  static std::string labels_csv_row(const LabeledQuery& l);
   EvalSettings eval_settings() const;
   uint64_t eval_seed() const { return mix_seed(cfg_.seed, 0x4556); }  // learned and oracle: the same start states
   SessionConfig cfg_;
@@ -152,6 +171,7 @@ class Session {
   EvalResult oracle_;
   EvalResult last_eval_;
   std::ofstream csv_, labels_csv_;
+  std::vector<RoundRecord> records_;  // every round's, for checkpoints
 };
 
 }  // namespace hsbc

@@ -31,6 +31,8 @@ class Teacher {
   std::vector<Answer> answer(const std::vector<Query>& batch);
   const std::string& spec() const { return spec_; }
   const std::vector<Stage>& stages() const { return stages_; }
+  /// The answer stream's state (checkpoints).
+  Rng& rng() { return rng_; }
 
  private:
   std::string spec_;

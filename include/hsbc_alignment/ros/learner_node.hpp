@@ -15,8 +15,9 @@
 //             ~queries and ~answers, e.g. rosbag record, before asking; learn.launch sets it with bag:=)
 // With planner nodes, each wave of parallel_rollouts rollouts (a session setting) is spread over them; the session
 // is the same whichever planner plans what, and the same as with in-process planning.
-// Resume re-runs the completed rounds with the recorded answers instead of asking (the session is deterministic
-// given its answers, so it reaches exactly the state it had), then goes on asking; a query asked but not yet
+// Resume continues from the session's checkpoint (hsbc::Session::resume: the state after the last completed
+// round, refused with the reason when it is of other settings, truncated or corrupted) and gives the open round
+// the dataset's answers to its queries (hsbc::RecordedAnswers) instead of asking again; a query asked but not yet
 // answered before the crash is waited for, not asked again. The session's settings are kept in
 // <session_dir>/learner_args.txt and must not change across a resume.
 //   topics    ~status (LearningStatus, latched, at every stage), ~ensemble (RewardEnsemble, latched, every round)
@@ -39,6 +40,7 @@
 #include <hsbc_alignment/PendingQueries.h>
 #include <hsbc_alignment/RewardEnsemble.h>
 
+#include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/ros/action_rollout_provider.hpp"
 
@@ -65,9 +67,6 @@ class LearnerNode {
   bool on_save(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res);
 
   bool submit(const std::vector<hsbc::Query>& qs, int64_t group);
-  /// Resume: hands recorded answers to the session for queries answered before; returns the queries still to ask.
-  std::vector<hsbc::Query> replay(std::vector<hsbc::Query> qs);
-  void load_recorded(const std::string& dataset);
   void collect_answers();
   int finish();  // final evaluation and summary; the exit code
   void set_state(const std::string& state, const std::string& message = "");
@@ -91,14 +90,8 @@ class LearnerNode {
   std::deque<Event> events_;
   std::atomic<bool> paused_{false};
 
-  struct Recorded {
-    bool answered = false;
-    hsbc::Answer answer = hsbc::Answer::kFirst;
-    std::string answerer;
-    hsbc::Query query;
-  };
-  std::map<int64_t, Recorded> recorded_;      // resume: every query of the dataset, with its answer if any
-  std::map<int, std::vector<hsbc::LabeledQuery>> replay_;  // replay: the recorded answers by the round they were asked in
+  hsbc::RecordedAnswers recorded_;  // resume: the dataset's queries and answers
+  std::vector<std::pair<int, std::vector<hsbc::LabeledQuery>>> replay_;  // replay: the recorded answers by round
   std::string replay_path_;
 
   std::mutex snap_mu_;                        // guards the snapshots read by callbacks
