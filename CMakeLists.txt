@@ -141,6 +141,7 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_mppi.cpp
     test/core/test_training.cpp
     test/core/test_closed_loop.cpp
+    test/core/test_checkpoint.cpp
     test/core/test_main.cpp)
   target_link_libraries(test_core_planning hsbc_config)
   target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")

@@ -24,17 +24,17 @@ constexpr size_t kHeader = 32;  // magic, version, 0, body length, checksum
 
 [[noreturn]] void refuse(const std::string& why) { throw CheckpointError(why); }
 
-uint64_t checksum(const std::string& file) {  // header bytes [0, 24) and the body
+uint64_t checksum(const char* file, size_t size) {  // header bytes [0, 24) and the body
   Fnv f;
-  f.bytes(file.data(), 24);
-  f.bytes(file.data() + kHeader, file.size() - kHeader);
+  f.bytes(file, 24);
+  f.bytes(file + kHeader, size - kHeader);
   return f.h;
 }
 
 template <class T>
-T get(const std::string& b, size_t at) {
+T get(const char* b, size_t at) {
   T v;
-  std::memcpy(&v, b.data() + at, sizeof v);
+  std::memcpy(&v, b + at, sizeof v);
   return v;
 }
 
@@ -70,10 +70,10 @@ struct Writer {
 
 struct Reader {
   static constexpr bool kReading = true;
-  const std::string& b;
-  size_t at;
+  const char* b;
+  size_t size, at;
   void need(size_t n) {
-    if (n > b.size() - at) refuse("malformed: the body ends inside a value at byte " + std::to_string(at));
+    if (n > size - at) refuse("malformed: the body ends inside a value at byte " + std::to_string(at));
   }
   template <class T>
   std::enable_if_t<std::is_arithmetic<T>::value> operator()(T& v) {
@@ -96,19 +96,19 @@ struct Reader {
   size_t count(size_t /*unused*/, size_t elem = 1) {
     uint64_t n = 0;
     (*this)(n);
-    if (n > (b.size() - at) / elem) refuse("malformed: a count of " + std::to_string(n) + " at byte " + std::to_string(at));
+    if (n > (size - at) / elem) refuse("malformed: a count of " + std::to_string(n) + " at byte " + std::to_string(at));
     return static_cast<size_t>(n);
   }
   void operator()(std::string& s) {
     const size_t n = count(0);
-    s.assign(b, at, n);
+    s.assign(b + at, n);
     at += n;
   }
   template <class T>
   void operator()(std::vector<T>& v) {
     const size_t n = count(0, sizeof(T));
     v.resize(n);
-    std::memcpy(v.data(), b.data() + at, n * sizeof(T));
+    std::memcpy(v.data(), b + at, n * sizeof(T));
     at += n * sizeof(T);
   }
   template <class T>
@@ -116,10 +116,10 @@ struct Reader {
     int64_t r = 0, c = 0;
     (*this)(r);
     (*this)(c);
-    if (r < 0 || c < 0 || (r > 0 && static_cast<uint64_t>(c) > (b.size() - at) / sizeof(T) / static_cast<uint64_t>(r)))
+    if (r < 0 || c < 0 || (r > 0 && static_cast<uint64_t>(c) > (size - at) / sizeof(T) / static_cast<uint64_t>(r)))
       refuse("malformed: a " + std::to_string(r) + " x " + std::to_string(c) + " matrix at byte " + std::to_string(at));
     m.resize(r, c);
-    std::memcpy(m.data(), b.data() + at, static_cast<size_t>(m.size()) * sizeof(T));
+    std::memcpy(m.data(), b + at, static_cast<size_t>(m.size()) * sizeof(T));
     at += static_cast<size_t>(m.size()) * sizeof(T);
   }
 };
@@ -290,28 +290,28 @@ std::string encode_checkpoint(const SessionCheckpoint& c) {
   std::memcpy(&f[8], &version, 4);
   std::memcpy(&f[12], &zero, 4);
   std::memcpy(&f[16], &body, 8);
-  const uint64_t sum = checksum(f);
+  const uint64_t sum = checksum(f.data(), f.size());
   std::memcpy(&f[24], &sum, 8);
   return f;
 }
 
-SessionCheckpoint decode_checkpoint(const std::string& f) {
-  if (f.size() < sizeof kMagic || std::memcmp(f.data(), kMagic, sizeof kMagic) != 0)
-    refuse(f.size() < sizeof kMagic ? "truncated: " + std::to_string(f.size()) + " bytes, shorter than the header"
-                                    : "not a checkpoint (no HSBCCKPT magic)");
-  if (f.size() < kHeader) refuse("truncated: " + std::to_string(f.size()) + " bytes, shorter than the header");
+SessionCheckpoint decode_checkpoint(const char* f, size_t size) {
+  if (size < sizeof kMagic || std::memcmp(f, kMagic, sizeof kMagic) != 0)
+    refuse(size < sizeof kMagic ? "truncated: " + std::to_string(size) + " bytes, shorter than the header"
+                                : "not a checkpoint (no HSBCCKPT magic)");
+  if (size < kHeader) refuse("truncated: " + std::to_string(size) + " bytes, shorter than the header");
   const uint32_t version = get<uint32_t>(f, 8);
   if (version != kCheckpointVersion)
     refuse("format version " + std::to_string(version) + "; this build reads version " + std::to_string(kCheckpointVersion));
   const uint64_t body = get<uint64_t>(f, 16);
-  if (body != f.size() - kHeader)
-    refuse((body > f.size() - kHeader ? "truncated: " : "trailing bytes: ") + std::to_string(f.size()) +
+  if (body != size - kHeader)
+    refuse((body > size - kHeader ? "truncated: " : "trailing bytes: ") + std::to_string(size) +
            " bytes, the header says " + std::to_string(body + kHeader));
-  if (get<uint64_t>(f, 24) != checksum(f) || get<uint32_t>(f, 12) != 0) refuse("corrupted: the checksum does not match");
+  if (get<uint64_t>(f, 24) != checksum(f, size) || get<uint32_t>(f, 12) != 0) refuse("corrupted: the checksum does not match");
   SessionCheckpoint c;
-  Reader r{f, kHeader};
+  Reader r{f, size, kHeader};
   visit(r, c);
-  if (r.at != f.size()) refuse("malformed: " + std::to_string(f.size() - r.at) + " bytes after the state");
+  if (r.at != size) refuse("malformed: " + std::to_string(size - r.at) + " bytes after the state");
   if (c.params.size() != static_cast<size_t>(c.members) * static_cast<size_t>(std::max(0, c.num_params)))
     refuse("malformed: " + std::to_string(c.params.size()) + " parameters for " + std::to_string(c.members) + " members");
   return c;
@@ -350,7 +350,7 @@ SessionCheckpoint read_checkpoint_file(const std::string& path) {
   if (!in) throw CheckpointError("checkpoint '" + path + "': cannot open it");
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   try {
-    return decode_checkpoint(bytes);
+    return decode_checkpoint(bytes.data(), bytes.size());
   } catch (const CheckpointError& e) {
     throw CheckpointError("checkpoint '" + path + "' refused: " + e.what());
   }

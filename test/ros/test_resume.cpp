@@ -1,12 +1,16 @@
 // rostest: crash and resume. The learner is started, killed with SIGKILL in the middle of the session, and started
-// again with resume: it continues from the last completed round, no answered label is lost or asked twice (the
-// dataset has no gap and no duplicate), and the session ends as the uninterrupted ROS-free session does.
+// again with resume: it continues from the checkpoint of the last completed round (its first round planned is the
+// one after it: no round is run again), no answered label is lost or asked twice (the dataset has no gap and no
+// duplicate), and the session ends as the uninterrupted ROS-free session does, bit for bit (ensemble, labels.csv,
+// rounds.csv but its timing columns, summary.json but its wall time).
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
+#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
@@ -28,6 +32,25 @@ pid_t start_learner(const std::string& dir, const std::string& args, bool resume
   }
   return pid;
 }
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+// rounds.csv without its timing columns (t_rollout .. t_round)
+std::string untimed_rounds(const std::string& dir) {
+  std::istringstream in(slurp(dir + "/rounds.csv"));
+  std::string out, line;
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    int i = 0;
+    for (std::string c; std::getline(ls, c, ','); ++i)
+      if (i < 19 || i > 23) out += c + ",";
+    out += "\n";
+  }
+  return out;
+}
 std::vector<std::string> split(const std::string& s) {
   std::vector<std::string> out;
   std::istringstream is(s);
@@ -42,10 +65,18 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   std::string dir, args;
   ASSERT_TRUE(pnh.getParam("session_dir", dir));
   ASSERT_TRUE(pnh.getParam("args", args));
-  hsbc_alignment::LearningStatus last;
+  hsbc_alignment::LearningStatus last, first_planning;
+  bool resumed = false;
+  std::string resumed_message;
   hsbc_alignment::RewardEnsemble ens;
   auto s1 = nh.subscribe<hsbc_alignment::LearningStatus>("/learner/status", 100,
-                                                         [&](const hsbc_alignment::LearningStatus::ConstPtr& m) { last = *m; });
+                                                         [&](const hsbc_alignment::LearningStatus::ConstPtr& m) {
+                                                           last = *m;
+                                                           if (!resumed) return;
+                                                           if (m->state == "starting") resumed_message = m->message;
+                                                           if (m->state == "planning" && first_planning.state.empty())
+                                                             first_planning = *m;
+                                                         });
   auto s2 = nh.subscribe<hsbc_alignment::RewardEnsemble>("/learner/ensemble", 10,
                                                          [&](const hsbc_alignment::RewardEnsemble::ConstPtr& m) { ens = *m; });
   auto spin_until = [&](auto pred, double seconds) {
@@ -74,12 +105,18 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "starting over an existing session must fail";
 
   last = hsbc_alignment::LearningStatus();
+  resumed = true;
   pid = start_learner(dir, args, true);
   ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
   waitpid(pid, &st, 0);
   ASSERT_EQ(last.state, "done") << last.message;
   EXPECT_EQ(last.round, 6);
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+  // resumed from the checkpoint of the last round completed before the kill (or of the one it was ending)
+  EXPECT_NE(resumed_message.find("resumed from"), std::string::npos) << resumed_message;
+  EXPECT_GE(first_planning.round, killed_after) << "the resumed learner ran completed rounds again";
+  EXPECT_LE(first_planning.round, killed_after + 1);
+  EXPECT_EQ(first_planning.message, "round " + std::to_string(first_planning.round + 1));
 
   // the dataset: every query asked once, answered once, ids without a gap
   const hsbc::DatasetContents ds = hsbc::read_dataset(dir + "/preferences.log");
@@ -97,10 +134,18 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
 
   // the same session without ROS and without a crash
   auto ov = split(args);
-  ov.push_back("output_dir=");
+  const std::string ref_dir = dir + "_uninterrupted";
+  std::system(("rm -rf '" + ref_dir + "'").c_str());
+  ov.push_back("output_dir=" + ref_dir);
   const hsbc::SessionConfig cfg = hsbc::load_session(hsbc::default_config_dir() + "/session.yaml", ov, hsbc::default_config_dir());
   hsbc::Session ref(cfg);
   for (int r = 0; r < cfg.rounds; ++r) ref.run_round();
+  ref.finish();
+  EXPECT_EQ(slurp(dir + "/ensemble.txt"), slurp(ref_dir + "/ensemble.txt"));
+  EXPECT_EQ(slurp(dir + "/labels.csv"), slurp(ref_dir + "/labels.csv"));
+  EXPECT_EQ(untimed_rounds(dir), untimed_rounds(ref_dir));
+  const std::string js = slurp(dir + "/summary.json"), ref_js = slurp(ref_dir + "/summary.json");
+  EXPECT_EQ(js.substr(0, js.find("\"wall_seconds\"")), ref_js.substr(0, ref_js.find("\"wall_seconds\"")));
   ASSERT_EQ(ref.learner().labels().size(), answers.size());
   for (const auto& l : ref.learner().labels()) EXPECT_EQ(answers[l.query.id], l.answer) << "query " << l.query.id;
   ASSERT_TRUE(spin_until([&] { return ens.round == 6; }, 5));

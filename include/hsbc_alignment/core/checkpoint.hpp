@@ -68,7 +68,7 @@ void check_compatible(const SessionCheckpoint& c, const Settings& now, const std
 
 std::string encode_checkpoint(const SessionCheckpoint& c);
 /// Throws CheckpointError for anything but a complete, intact checkpoint of this format version.
-SessionCheckpoint decode_checkpoint(const std::string& bytes);
+SessionCheckpoint decode_checkpoint(const char* bytes, size_t size);
 /// tmp, fsync, rename (the previous file kept as <path minus .bin>.prev.bin); std::runtime_error on failure.
 void write_checkpoint_file(const std::string& path, const std::string& bytes);
 /// decode_checkpoint of the file; the CheckpointError names the path. The file is never changed.

@@ -1,0 +1,294 @@
+// Exact checkpoints, without ROS: a session stopped after a round and resumed from its checkpoint (once or twice)
+// ends bit for bit as the uninterrupted one (ensemble, labels, rounds.csv but its timing columns, labels.csv,
+// summary.json but its wall time); a checkpoint of other settings, another version or build, every truncation and
+// random byte flips of a real checkpoint are refused with the reason, changing no file; recorded answers
+// (RecordedAnswers) and replayed rounds (recorded_rounds) rebuild a session exactly.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/checkpoint.hpp"
+#include "hsbc_alignment/core/session.hpp"
+
+using namespace hsbc;
+
+namespace {
+// the settings of test/ros/resume.test (6 rounds of cartpole, M = 8, small MPPI)
+SessionConfig small(const std::string& dir, std::vector<std::string> more = {}) {
+  std::vector<std::string> ov{"task=cartpole", "method=hsbc", "teacher=flips:2", "gamma=0.2", "seed=7", "rounds=6",
+                              "threads=2", "members=8", "max_rollouts_per_round=3",
+                              "task_overrides.random_rounds=2", "task_overrides.train_length=60",
+                              "task_overrides.eval_length=30", "task_overrides.train_mppi.samples=64",
+                              "task_overrides.train_mppi.horizon=10", "task_overrides.eval_mppi.samples=64",
+                              "task_overrides.eval_mppi.horizon=10", "output_dir=" + dir};
+  ov.insert(ov.end(), more.begin(), more.end());
+  const std::string cd = HSBC_TEST_CONFIG_DIR;
+  return load_session(cd + "/session.yaml", ov, cd);
+}
+std::string tmpdir(const std::string& name) {
+  const std::string d = ::testing::TempDir() + "hsbc_ckpt_" + name + "_" + std::to_string(::getpid());
+  std::system(("rm -rf '" + d + "'").c_str());
+  return d;
+}
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void spit(const std::string& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
+// rounds.csv without its timing columns (t_rollout .. t_round)
+std::string untimed_rounds(const std::string& dir) {
+  std::istringstream in(slurp(dir + "/rounds.csv"));
+  std::string out, line;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) f.push_back(c);
+    for (size_t i = 0; i < f.size(); ++i)
+      if (i < 19 || i > 23) out += f[i] + ",";
+    out += "\n";
+  }
+  return out;
+}
+// summary.json without the wall time and the thread count
+std::string untimed_summary(const std::string& json) {
+  std::string s = json.substr(0, json.find("\"wall_seconds\""));
+  const size_t t = s.find("\"threads\"");
+  return t == std::string::npos ? s : s.erase(t, s.find('\n', t) - t);
+}
+std::vector<float> params(const Session& s) {
+  const RewardEnsemble& e = s.learner().ensemble();
+  std::vector<float> p;
+  for (int m = 0; m < e.members(); ++m) p.insert(p.end(), e.params(m), e.params(m) + e.num_params());
+  return p;
+}
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+// Runs cfg's session, stopping after each round in `stops` (the Session destroyed, as if killed) and resuming
+// (with resume_threads threads when > 0).
+std::vector<float> run_with_stops(const SessionConfig& cfg, const std::vector<int>& stops, SessionSummary* sum,
+                                  int resume_threads = 0) {
+  auto s = std::make_unique<Session>(cfg);
+  SessionConfig again = cfg;
+  if (resume_threads > 0) again.threads = resume_threads;
+  for (int stop : stops) {
+    while (s->rounds_done() < stop) s->run_round();
+    s.reset();
+    std::string note;
+    s = Session::resume(again, &note);
+    EXPECT_EQ(s->rounds_done(), stop) << note;
+  }
+  while (s->rounds_done() < cfg.rounds) s->run_round();
+  *sum = s->finish();
+  return params(*s);
+}
+void expect_same_session(const std::string& a, const std::string& b) {
+  EXPECT_EQ(slurp(a + "/ensemble.txt"), slurp(b + "/ensemble.txt"));
+  EXPECT_EQ(slurp(a + "/labels.csv"), slurp(b + "/labels.csv"));
+  EXPECT_EQ(untimed_rounds(a), untimed_rounds(b));
+  EXPECT_EQ(untimed_summary(slurp(a + "/summary.json")), untimed_summary(slurp(b + "/summary.json")));
+}
+// a refused resume changes no file of the session
+void expect_refused(const SessionConfig& cfg, const std::string& why_part, const std::string& what) {
+  const std::string ck = slurp(Session::checkpoint_path(cfg.output_dir)), rounds = slurp(cfg.output_dir + "/rounds.csv");
+  try {
+    Session::resume(cfg);
+    ADD_FAILURE() << what << ": accepted";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find(why_part), std::string::npos) << what << ": " << e.what();
+  }
+  EXPECT_EQ(slurp(Session::checkpoint_path(cfg.output_dir)), ck) << what;
+  EXPECT_EQ(slurp(cfg.output_dir + "/rounds.csv"), rounds) << what;
+}
+}  // namespace
+
+TEST(Checkpoint, ResumedSessionsEndAsTheUninterruptedOneBitForBit) {
+  for (const std::string method : {"hsbc", "bt"}) {
+    SCOPED_TRACE(method);
+    // evaluated every 2 rounds; BT over 5 rounds with another teacher
+    const std::vector<std::string> m{"method=" + method, method == "bt" ? "teacher=mistake:0.2" : "teacher=flips:2",
+                                     method == "bt" ? "rounds=5" : "rounds=6", "eval_every=2"};
+    const SessionConfig a = small(tmpdir("a" + method), m);
+    SessionSummary sa, sb, sc;
+    const std::vector<float> pa = run_with_stops(a, {}, &sa);
+    // stopped after round 3; and after rounds 1 and 4 (a resumed session resumed again) with one thread instead
+    // of two (not part of the session: a checkpoint resumes with any thread count)
+    SessionConfig b = small(tmpdir("b" + method), m);
+    const std::vector<float> pb = run_with_stops(b, {3}, &sb);
+    SessionConfig c = small(tmpdir("c" + method), m);
+    const std::vector<float> pc = run_with_stops(c, {1, 4}, &sc, 1);
+    EXPECT_TRUE(same_bits(pa, pb));
+    EXPECT_TRUE(same_bits(pa, pc));
+    expect_same_session(a.output_dir, b.output_dir);
+    expect_same_session(a.output_dir, c.output_dir);
+    EXPECT_EQ(sb.labels, sa.labels);
+    EXPECT_EQ(sb.learned_return, sa.learned_return);
+    EXPECT_EQ(sb.oracle_return, sa.oracle_return);
+    // wall time counts the rounds before the stop too
+    std::istringstream rounds(slurp(b.output_dir + "/rounds.csv"));
+    double t_rounds = 0;
+    std::string line;
+    std::getline(rounds, line);
+    while (std::getline(rounds, line)) {
+      std::vector<std::string> f;
+      std::stringstream ls(line);
+      for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+      t_rounds += std::stod(f[23]);
+    }
+    EXPECT_GE(sb.wall_seconds, t_rounds * 0.999);
+  }
+}
+
+TEST(Checkpoint, WithoutACheckpointResumeStartsAtTheFirstRound) {
+  const SessionConfig c = small(tmpdir("none"));
+  std::string note;
+  auto s = Session::resume(c, &note);
+  EXPECT_EQ(s->rounds_done(), 0);
+  EXPECT_NE(note.find("no checkpoint"), std::string::npos) << note;
+  EXPECT_TRUE(Session::holds_session(c.output_dir));  // rounds.csv, written when it started
+  EXPECT_FALSE(Session::holds_session(c.output_dir + "/nothing"));
+}
+
+TEST(Checkpoint, OtherSettingsVersionsAndBuildsAreRefusedWithTheReason) {
+  const SessionConfig c = small(tmpdir("other"), {"rounds=3"});
+  {
+    Session s(c);
+    s.run_round();
+    s.run_round();
+  }
+  SessionConfig other = small(c.output_dir, {"rounds=3", "seed=8", "gamma=0.25"});
+  expect_refused(other, "seed: 7 in the checkpoint, 8 now", "another seed");
+  expect_refused(other, "gamma: 0.20000000000000001 in the checkpoint, 0.25 now", "another gamma");
+  expect_refused(small(c.output_dir, {"rounds=3", "task_overrides.train_mppi.samples=65"}),
+                 "task.train_mppi.samples: 64 in the checkpoint, 65 now", "another planner");
+  expect_refused(small(c.output_dir, {"rounds=3", "method=bt"}), "method: hsbc in the checkpoint, bt now", "another method");
+
+  const std::string path = Session::checkpoint_path(c.output_dir), good = slurp(path);
+  std::string bad = good;
+  bad[8] = 2;  // format version 2
+  spit(path, bad);
+  expect_refused(c, "format version 2; this build reads version 1", "another version");
+  bad = good;
+  bad[0] = 'X';
+  spit(path, bad);
+  expect_refused(c, "not a checkpoint", "bad magic");
+  SessionCheckpoint ck = decode_checkpoint(good.data(), good.size());
+  ck.build = "compiler 1.0; simd none";
+  spit(path, encode_checkpoint(ck));
+  expect_refused(c, "another build (compiler 1.0; simd none; this build: " + checkpoint_build() + ")", "another build");
+
+  spit(path, good);
+  auto s = Session::resume(c);  // and the good one is taken
+  EXPECT_EQ(s->rounds_done(), 2);
+  // the checkpoint of the round before is kept beside it
+  const std::string prev = slurp(c.output_dir + "/checkpoint.prev.bin");
+  EXPECT_EQ(decode_checkpoint(prev.data(), prev.size()).round, 1);
+}
+
+TEST(Checkpoint, EveryTruncationIsRefused) {
+  // a real checkpoint after one small round (every byte length below it decoded), then on disk at a stride
+  const SessionConfig c = small(tmpdir("trunc"), {"rounds=2", "members=2", "buffer_size=3", "batch_size=3"});
+  {
+    Session s(c);
+    s.run_round();
+  }
+  const std::string good = slurp(Session::checkpoint_path(c.output_dir));
+  ASSERT_GT(good.size(), 1000u);
+  EXPECT_EQ(decode_checkpoint(good.data(), good.size()).round, 1);
+  size_t refused = 0;
+  for (size_t n = 0; n < good.size(); ++n) {
+    try {
+      decode_checkpoint(good.data(), n);
+    } catch (const CheckpointError& e) {
+      ++refused;
+      if (n >= 8) {
+        EXPECT_EQ(std::string(e.what()).rfind("truncated: ", 0), 0u) << n << ": " << e.what();
+      }
+    }
+  }
+  EXPECT_EQ(refused, good.size());
+  EXPECT_THROW(decode_checkpoint((good + "x").data(), good.size() + 1), CheckpointError);  // a byte too many
+  const std::string path = Session::checkpoint_path(c.output_dir);
+  for (size_t n = 0; n < good.size(); n += n < 64 ? 7 : good.size() / 23) {
+    spit(path, good.substr(0, n));
+    expect_refused(c, "truncated", "truncated to " + std::to_string(n) + " bytes");
+  }
+}
+
+TEST(Checkpoint, RandomByteFlipsAreRefused) {
+  const SessionConfig c = small(tmpdir("flip"), {"rounds=4"});
+  {
+    Session s(c);
+    for (int r = 0; r < 3; ++r) s.run_round();
+  }
+  const std::string path = Session::checkpoint_path(c.output_dir), good = slurp(path);
+  Rng rng(20261216);
+  for (int i = 0; i < 200; ++i) {
+    std::string bad = good;
+    const size_t at = rng.below(bad.size());
+    bad[at] = static_cast<char>(bad[at] ^ static_cast<char>(1 + rng.below(255)));
+    EXPECT_THROW(decode_checkpoint(bad.data(), bad.size()), CheckpointError) << "byte " << at;
+    if (i % 20 == 0) {
+      spit(path, bad);
+      expect_refused(c, "refused: ", "byte " + std::to_string(at) + " changed");
+    }
+  }
+  spit(path, good);
+  EXPECT_EQ(Session::resume(c)->rounds_done(), 3);
+}
+
+TEST(Checkpoint, RecordedAnswersAndReplayedRoundsRebuildTheSession) {
+  // the dataset of a whole session: every query as asked, every answer
+  const SessionConfig a = small(tmpdir("rec_a"), {"rounds=4"});
+  Session sa(a);
+  sa.run();
+  DatasetContents ds;
+  for (const auto& l : sa.learner().labels()) {
+    PendingQuery q;
+    q.query = l.query;
+    ds.queries.push_back(q);
+    ds.answers.push_back(l);
+  }
+  // resumed after round 2 (and from nothing), the rounds left take the recorded answers: nothing is asked
+  for (int stop : {0, 2}) {
+    const SessionConfig b = small(tmpdir("rec_b" + std::to_string(stop)), {"rounds=4"});
+    {
+      Session s(b);
+      while (s.rounds_done() < stop) s.run_round();
+    }
+    auto s = stop ? Session::resume(b) : std::make_unique<Session>(b);
+    RecordedAnswers rec(ds);
+    EXPECT_EQ(rec.answered(), ds.answers.size());
+    while (s->rounds_done() < b.rounds) {
+      s->begin_round();
+      while (!s->batch_complete()) EXPECT_TRUE(rec.give(*s, s->next_queries()).empty());
+      s->end_round();
+    }
+    s->finish();
+    EXPECT_TRUE(same_bits(params(*s), params(sa))) << stop;
+  }
+  // a recorded query that is not the one asked is an error
+  DatasetContents wrong = ds;
+  wrong.queries[0].query.first.start += 1;
+  Session s(small(""));
+  s.begin_round();
+  RecordedAnswers rec(wrong);
+  EXPECT_THROW(rec.give(s, s.next_queries()), std::runtime_error);
+  // replay: the dataset's rounds, in order, rebuild the ensemble
+  const auto rounds = recorded_rounds(ds);
+  ASSERT_EQ(static_cast<int>(rounds.size()), a.rounds);
+  Session r(small(""));
+  for (const auto& kv : rounds) {
+    for (size_t i = 1; i < kv.second.size(); ++i) EXPECT_LT(kv.second[i - 1].query.id, kv.second[i].query.id);
+    r.replay_round(kv.second);
+  }
+  EXPECT_TRUE(same_bits(params(r), params(sa)));
+}
