@@ -144,7 +144,9 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_checkpoint.cpp
     test/core/test_main.cpp)
   target_link_libraries(test_core_planning hsbc_config)
-  target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
+  target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config"
+                                                        HSBC_SESSION_EXE="$<TARGET_FILE:hsbc_session>")
+  add_dependencies(test_core_planning hsbc_session)
 
   catkin_add_gtest(test_render test/render/test_render.cpp test/core/test_main.cpp)
   target_link_libraries(test_render hsbc_render hsbc_config)

@@ -8,7 +8,8 @@ Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batc
             gamma matched allows, which is how the paper's table was produced (spec, "Our decisions" 1)
   bt        the Bradley-Terry ensemble ("PEBBLE")
 5 seeds each; 31 rounds at 0 %, 51 otherwise. Each session writes bench/out/cartpole/<method>_e<E>/seed<s>/;
-finished sessions are reused, so the script can be stopped and resumed, or run a subset of rows:
+finished sessions are reused and unfinished ones continue from their checkpoint (hsbc_session resume=true), so the
+script can be stopped and resumed, or run a subset of rows:
 
   bench/cartpole_table.py                       # everything (60 sessions, several hours on 2 cores)
   bench/cartpole_table.py --errors 20,30 --methods hsbc,bt --seeds 1-5
@@ -55,7 +56,7 @@ def session_args(method, e, seed, outdir, threads, extra=()):
     gamma = {"hsbc": e / 10.0, "hsbc03": 0.3, "hsbcref": (e + 1) / 10.0, "bt": 0.2}[method]
     return [EXE, "--config", os.path.join(ROOT, "config/session.yaml"), "task=cartpole",
             "method=" + ("bt" if method == "bt" else "hsbc"), "teacher=flips:%d" % e, "gamma=%g" % gamma,
-            "seed=%d" % seed, "rounds=%d" % (31 if e == 0 else 51), "threads=%d" % threads, "output_dir=" + outdir] + list(extra)
+            "seed=%d" % seed, "rounds=%d" % (31 if e == 0 else 51), "threads=%d" % threads, "output_dir=" + outdir, "resume=true"] + list(extra)
 
 
 def machine():

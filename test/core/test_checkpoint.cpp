@@ -2,8 +2,10 @@
 // ends bit for bit as the uninterrupted one (ensemble, labels, rounds.csv but its timing columns, labels.csv,
 // summary.json but its wall time); a checkpoint of other settings, another version or build, every truncation and
 // random byte flips of a real checkpoint are refused with the reason, changing no file; recorded answers
-// (RecordedAnswers) and replayed rounds (recorded_rounds) rebuild a session exactly.
+// (RecordedAnswers) and replayed rounds (recorded_rounds) rebuild a session exactly; hsbc_session stops
+// (stop_after), resumes (resume=true) and refuses like the core.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -291,4 +293,46 @@ TEST(Checkpoint, RecordedAnswersAndReplayedRoundsRebuildTheSession) {
     r.replay_round(kv.second);
   }
   EXPECT_TRUE(same_bits(params(r), params(sa)));
+}
+
+TEST(Checkpoint, HsbcSessionResumesAndRefuses) {
+  // the executable: stop_after, a fresh start over a session refused, a corrupted checkpoint refused, resume=true
+  const std::string dir = tmpdir("exe"), cd = HSBC_TEST_CONFIG_DIR;
+  const std::string args = " --config " + cd + "/session.yaml task=cartpole seed=7 rounds=4 threads=2 members=8 "
+                           "max_rollouts_per_round=3 eval_oracle=false task_overrides.random_rounds=2 "
+                           "task_overrides.train_length=60 task_overrides.eval_length=30 "
+                           "task_overrides.train_mppi.samples=64 task_overrides.train_mppi.horizon=10 "
+                           "task_overrides.eval_mppi.samples=64 task_overrides.eval_mppi.horizon=10 output_dir=" + dir;
+  auto run = [&](const std::string& more, std::string* out) {
+    FILE* p = popen((std::string(HSBC_SESSION_EXE) + args + " " + more + " 2>&1").c_str(), "r");
+    char buf[512];
+    out->clear();
+    while (p && fgets(buf, sizeof buf, p)) *out += buf;
+    const int st = p ? pclose(p) : -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  };
+  std::string out;
+  ASSERT_EQ(run("stop_after=2", &out), 0) << out;
+  EXPECT_NE(out.find("stopped after round 2"), std::string::npos) << out;
+  EXPECT_EQ(run("", &out), 1) << out;
+  EXPECT_NE(out.find("already holds a session"), std::string::npos) << out;
+  const std::string path = Session::checkpoint_path(dir), good = slurp(path);
+  std::string bad = good;
+  bad[bad.size() / 2] ^= 0x10;
+  spit(path, bad);
+  EXPECT_EQ(run("resume=true", &out), 1) << out;
+  EXPECT_NE(out.find("corrupted: the checksum does not match"), std::string::npos) << out;
+  EXPECT_EQ(slurp(path), bad);
+  spit(path, good);
+  ASSERT_EQ(run("resume=true", &out), 0) << out;
+  EXPECT_NE(out.find("resumed from '" + path + "' after round 2"), std::string::npos) << out;
+  // the same as the session run in one go
+  std::vector<std::string> ov;
+  std::istringstream is(args);
+  for (std::string a; is >> a;)
+    if (a.find('=') != std::string::npos) ov.push_back(a);
+  ov.back() = "output_dir=" + tmpdir("exe_ref");
+  const SessionConfig c = load_session(cd + "/session.yaml", ov, cd);
+  Session(c).run();
+  expect_same_session(c.output_dir, dir);
 }
