@@ -1,7 +1,5 @@
 #include "hsbc_alignment/core/session.hpp"
 
-#include "hsbc_alignment/core/checkpoint.hpp"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,6 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <sys/stat.h>
+
+#include "hsbc_alignment/core/checkpoint.hpp"
 
 namespace hsbc {
 

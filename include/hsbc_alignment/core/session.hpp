@@ -134,7 +134,6 @@ class Session {
   static std::string checkpoint_path(const std::string& dir) { return dir + "/checkpoint.bin"; }
   /// The state between two rounds, as a checkpoint holds it (throws std::logic_error while a round is open).
   SessionCheckpoint checkpoint() const;
-  const std::vector<RoundRecord>& records() const { return records_; }
 
  private:
   void write_outputs(const SessionSummary& s);
