@@ -12,8 +12,8 @@ if(HSBC_NATIVE)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
-find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib
-  tf2_ros rosbag_storage rviz pluginlib message_generation)
+find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geometry_msgs visualization_msgs
+  actionlib_msgs actionlib tf2_ros rosbag_storage rviz pluginlib message_generation)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)
@@ -28,8 +28,8 @@ generate_messages(DEPENDENCIES std_msgs actionlib_msgs)
 catkin_package(
   INCLUDE_DIRS include
   LIBRARIES hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz
-  CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs actionlib_msgs actionlib tf2_ros
-    rosbag_storage
+  CATKIN_DEPENDS message_runtime roscpp std_msgs std_srvs sensor_msgs geometry_msgs visualization_msgs actionlib_msgs
+    actionlib tf2_ros rosbag_storage
 )
 
 # ---- ROS-free core: Eigen, MuJoCo, muParser and the standard library only (checked by scripts/check_core_deps.sh)
@@ -80,11 +80,12 @@ add_library(hsbc_ros
   src/ros/planner_node.cpp
   src/ros/action_rollout_provider.cpp
   src/ros/dataset_bag.cpp
+  src/ros/query_markers.cpp
 )
 target_include_directories(hsbc_ros PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(hsbc_ros PUBLIC hsbc_config hsbc_render ${catkin_LIBRARIES})
 add_dependencies(hsbc_ros ${PROJECT_NAME}_generate_messages_cpp)
-foreach(node preference_server synthetic_teacher learner planner)
+foreach(node preference_server synthetic_teacher learner planner query_markers)
   add_executable(${node} src/nodes/${node}_node.cpp)
   target_link_libraries(${node} hsbc_ros)
 endforeach()
@@ -116,7 +117,7 @@ target_link_libraries(hsbc_bench_render hsbc_render hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
 
-install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_session hsbc_task hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer
+install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_session hsbc_task hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer query_markers
   hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs hsbc_bench_render
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
@@ -160,6 +161,10 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_ros_conversions hsbc_ros)
   target_compile_definitions(test_ros_conversions PRIVATE HSBC_DATASET_EXE="$<TARGET_FILE:hsbc_dataset>")
   add_dependencies(test_ros_conversions hsbc_dataset)
+  # the query markers (rviz's 3D view of the pending query), no master
+  catkin_add_gtest(test_ros_query_markers test/ros/test_query_markers.cpp test/core/test_main.cpp)
+  target_link_libraries(test_ros_query_markers hsbc_ros)
+  target_compile_definitions(test_ros_query_markers PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config")
 
   # rostest tier: the real nodes, with their own master
   find_package(rostest REQUIRED)
@@ -176,8 +181,9 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_ros_planner hsbc_ros)
   add_rostest(test/ros/two_planners.test DEPENDENCIES test_ros_session)
   add_rostest(test/ros/label_queries.test DEPENDENCIES preference_server)
-  add_rostest(test/ros/rviz_panel.test DEPENDENCIES preference_server hsbc_rviz)
-  add_rostest(test/ros/human_session.test DEPENDENCIES learner planner preference_server synthetic_teacher clip_renderer)
+  add_rostest(test/ros/rviz_panel.test DEPENDENCIES preference_server clip_renderer query_markers hsbc_rviz)
+  add_rostest(test/ros/human_session.test DEPENDENCIES learner planner preference_server synthetic_teacher clip_renderer
+    query_markers)
   add_rostest(test/ros/no_reward_session.test DEPENDENCIES learner preference_server)
   roslaunch_add_file_check(launch/learn.launch)
   roslaunch_add_file_check(launch/planners.launch)

@@ -20,6 +20,7 @@
   <depend>std_srvs</depend>
   <depend>sensor_msgs</depend>
   <depend>geometry_msgs</depend>
+  <depend>visualization_msgs</depend>
   <depend>actionlib_msgs</depend>
   <depend>actionlib</depend>
   <depend>tf2_ros</depend>

@@ -1,7 +1,8 @@
 <?xml version="1.0"?>
 <!-- A session with people, the paper's protocol: the synthetic teacher gives the first `simulated_labels` labels,
      then people answer (every answer in the dataset is marked with who gave it; several people may answer at once).
-     Every query is rendered as a clip (both segments side by side) before a person is shown it:
+     Every query is rendered as a clip (both segments side by side) before a person is shown it, and the oldest
+     pending one is replayed as markers for rviz's 3D view (query_markers):
        roslaunch hsbc_alignment learn_human.launch session_dir:=/tmp/h1
        rosrun hsbc_alignment label_queries.py, in another terminal, with the option "name" (who answers) and
        "open" (show the clips; see the README for the exact command line)
@@ -54,6 +55,12 @@
     <param name="format" value="$(arg clip_format)"/>
     <param name="width" value="$(arg clip_width)"/>
     <param name="height" value="$(arg clip_height)"/>
+    <param name="fps" value="$(arg clip_fps)"/>
+  </node>
+  <!-- the oldest pending query replayed in rviz's 3D view (rviz/human.rviz): both segments as markers, side by side -->
+  <node pkg="hsbc_alignment" type="query_markers" name="query_markers" output="screen">
+    <param name="config" value="$(arg config)"/>
+    <param name="args" value="task=$(arg task) $(arg args)"/>
     <param name="fps" value="$(arg clip_fps)"/>
   </node>
 </launch>

@@ -14,7 +14,8 @@ PACKAGES=(
   python3-roslaunch rosbash
   libactionlib-dev ros-actionlib-msgs libactionlib-msgs-dev python3-actionlib-msgs
   libtf2-ros-dev libsensor-msgs-dev ros-sensor-msgs python3-sensor-msgs libgeometry-msgs-dev ros-geometry-msgs
-  python3-geometry-msgs librosbag-storage-dev python3-rosbag
+  python3-geometry-msgs libvisualization-msgs-dev ros-visualization-msgs python3-visualization-msgs
+  librosbag-storage-dev python3-rosbag
   libmujoco-dev libqhull-dev libmujoco-samples libosmesa6-dev ffmpeg
   rviz librviz-dev xvfb x11-apps xdotool imagemagick
   libeigen3-dev libyaml-cpp-dev libmuparser-dev libgtest-dev googletest

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""rostest: rviz under Xvfb with rviz/human.rviz and the answer panel. A screenshot is not blank and shows the
-panel; a click on "First better" and one on "Second better", found on the screenshot by their colours, deliver
-FIRST and SECOND answers, marked with the panel's answerer, to the preference server's dataset."""
+"""rostest: rviz under Xvfb with rviz/human.rviz and the answer panel, the clip renderer and the query markers of
+two cartpole queries. A screenshot is not blank and shows the panel; its 3D view is not an empty grid: the model's
+colours are there, on the left and on the right (both segments replayed); a click on "First better" and one on
+"Second better", found on the screenshot by their colours, deliver FIRST and SECOND answers, marked with the
+panel's answerer, to the preference server's dataset. With ~screenshot set, the screenshot is saved there."""
 import os
 import subprocess
 import tempfile
@@ -11,7 +13,7 @@ import unittest
 import rospkg
 import rospy
 import rostest
-from hsbc_testing import answers, submit_tiny_queries, wait_for
+from hsbc_testing import answers, cartpole_segments, submit_tiny_queries, wait_for
 
 PKG = "hsbc_alignment"
 # the buttons' flat colours (green First, blue Second): found by which channel dominates, whatever the style's shading
@@ -23,7 +25,14 @@ def blueish(r, g, b):
     return b > r + 100 and b > g + 50
 
 
+# the cartpole's cart and pole (material .7 .5 .3), however lit: red over green over blue
+def modelish(r, g, b):
+    return r > g + 20 and g > b + 20 and r > 80
+
+
+VIEW_BACKGROUND = (48, 48, 48)  # rviz/human.rviz's Background Color: only the 3D view has it
 SCREEN = (1280, 800)
+WINDOW = (1200, 760)  # rviz/human.rviz's window geometry, at 0, 0
 
 
 def screenshot(display, tries=20):
@@ -60,6 +69,47 @@ def find_colour(shot, test):
     return xs[len(xs) // 2], ys[len(ys) // 2]
 
 
+def view_area(shot):
+    """Bounding box (x0, y0, x1, y1) of the 3D view: the pixels of its background colour, or None."""
+    w, h, px = shot
+    xs, ys = [], []
+    for y in range(0, h, 4):
+        row = y * w * 3
+        for x in range(0, w, 4):
+            i = row + x * 3
+            if (px[i], px[i + 1], px[i + 2]) == VIEW_BACKGROUND:
+                xs.append(x)
+                ys.append(y)
+    if len(xs) < 1000:
+        return None
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def model_pixels(shot, area):
+    """How many pixels (of every other row and column) of the model's colours lie in the left and right halves of
+    the area."""
+    w, h, px = shot
+    x0, y0, x1, y1 = area
+    mid = (x0 + x1) // 2
+    left = right = 0
+    for y in range(y0, y1 + 1, 2):
+        row = y * w * 3
+        for x in range(x0, x1 + 1, 2):
+            i = row + x * 3
+            if modelish(px[i], px[i + 1], px[i + 2]):
+                if x < mid:
+                    left += 1
+                else:
+                    right += 1
+    return left, right
+
+
+def save_png(display, path):
+    xwd = subprocess.run(["xwd", "-root", "-silent", "-display", display], check=True, capture_output=True).stdout
+    subprocess.run(["convert", "xwd:-", "-crop", "%dx%d+0+0" % WINDOW, "+repage", "-strip", "png:" + path],
+                   input=xwd, check=True, capture_output=True)
+
+
 def stop(proc):
     proc.terminate()
     try:
@@ -72,7 +122,7 @@ def stop(proc):
 class RvizPanel(unittest.TestCase):
     def test_screenshot_and_clicks_answer(self):
         dataset = rospy.get_param("~dataset")
-        self.assertTrue(submit_tiny_queries(2, 4, 0.75).success)
+        self.assertTrue(submit_tiny_queries(2, 4, 0.75, segments=cartpole_segments).success)
 
         # Xvfb picks a free display and writes its number to the pipe once it accepts clients
         rfd, wfd = os.pipe()
@@ -114,6 +164,22 @@ class RvizPanel(unittest.TestCase):
             mean = sum(sample) / len(sample)
             std = (sum((v - mean) ** 2 for v in sample) / len(sample)) ** 0.5
             self.assertGreater(std, 20, "a blank screenshot")
+
+            # the 3D view replays both segments: the model's colours on its left and on its right, not an empty grid
+            def replayed():
+                s = screenshot(display)
+                area = view_area(s)
+                return area and min(model_pixels(s, area)) >= 50 and (s, area)
+            seen = wait_for(replayed, 30)
+            if not seen:
+                area = view_area(shot)
+                self.fail("the 3D view (%s) does not show both segments: model pixels left, right %s" %
+                          (area, model_pixels(shot, area) if area else "-"))
+            shot, area = seen
+            self.assertGreater(area[2] - area[0], WINDOW[0] // 3, "a narrow 3D view: %s" % (area,))
+            if rospy.get_param("~screenshot", ""):
+                time.sleep(2.0)  # a later frame of the loop, the clip shown too
+                save_png(display, rospy.get_param("~screenshot"))
 
             subprocess.run(["xdotool", "mousemove", str(first[0]), str(first[1]), "click", "1"], env=env, check=True)
             self.assertTrue(wait_for(lambda: len(answers(dataset)) == 1, 20), "the click delivered no answer")
