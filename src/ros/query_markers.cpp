@@ -271,7 +271,7 @@ visualization_msgs::MarkerArray QueryMarkers::markers(int frame, const ros::Time
     R << side_, depth_, up_;
     t.pose.orientation = quaternion(R);
     t.scale.x = e.hi[0] - e.lo[0] + 2 * margin;
-    t.scale.y = e.hi[1] - e.lo[1] + 2 * margin;
+    t.scale.y = std::max(e.hi[1] - e.lo[1] + 2 * margin, 0.5 * t.scale.x);  // deep enough to read as a floor
     t.scale.z = thick;
     t.color.r = ground_rgba_[0], t.color.g = ground_rgba_[1], t.color.b = ground_rgba_[2], t.color.a = 1;
     out.markers.push_back(t);

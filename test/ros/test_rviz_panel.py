@@ -13,6 +13,7 @@ import unittest
 import rospkg
 import rospy
 import rostest
+from hsbc_alignment.msg import ClipList
 from hsbc_testing import answers, cartpole_segments, submit_tiny_queries, wait_for
 
 PKG = "hsbc_alignment"
@@ -51,15 +52,17 @@ def screenshot(display, tries=20):
     return w, h, rgb
 
 
-def find_colour(shot, test):
-    """Centre (median) of the pixels that pass test(r, g, b) -- a flat button --, or None when too few do."""
+def find_colour(shot, test, exclude=None):
+    """Centre (median) of the pixels that pass test(r, g, b) -- a flat button --, or None when too few do. Pixels
+    in the box exclude (x0, y0, x1, y1: the 3D view, where the model's rails may look blue) do not count."""
     w, h, px = shot
     xs, ys = [], []
+    x0, y0, x1, y1 = exclude or (-1, -1, -1, -1)
     for y in range(0, h, 2):
         row = y * w * 3
         for x in range(0, w, 2):
             i = row + x * 3
-            if test(px[i], px[i + 1], px[i + 2]):
+            if test(px[i], px[i + 1], px[i + 2]) and not (x0 <= x <= x1 and y0 <= y <= y1):
                 xs.append(x)
                 ys.append(y)
     if len(xs) < 200:
@@ -70,17 +73,20 @@ def find_colour(shot, test):
 
 
 def view_area(shot):
-    """Bounding box (x0, y0, x1, y1) of the 3D view: the pixels of its background colour, or None."""
+    """Bounding box (x0, y0, x1, y1) of the 3D view, or None: the columns and rows where at least a third of the
+    pixels have its background colour (a clip or an icon may have a few such pixels elsewhere)."""
     w, h, px = shot
-    xs, ys = [], []
-    for y in range(0, h, 4):
+    cols, rows = [0] * w, [0] * h
+    for y in range(0, h, 2):
         row = y * w * 3
-        for x in range(0, w, 4):
+        for x in range(0, w, 2):
             i = row + x * 3
             if (px[i], px[i + 1], px[i + 2]) == VIEW_BACKGROUND:
-                xs.append(x)
-                ys.append(y)
-    if len(xs) < 1000:
+                cols[x] += 1
+                rows[y] += 1
+    xs = [x for x in range(w) if cols[x] > h // 6]
+    ys = [y for y in range(h) if rows[y] > w // 6]
+    if not xs or not ys:
         return None
     return min(xs), min(ys), max(xs), max(ys)
 
@@ -104,10 +110,33 @@ def model_pixels(shot, area):
     return left, right
 
 
-def save_png(display, path):
-    xwd = subprocess.run(["xwd", "-root", "-silent", "-display", display], check=True, capture_output=True).stdout
+def top_of_left_copy(shot, area):
+    """The highest row of the model's colours in the left half of the area (the first segment's pole up: small)."""
+    w, h, px = shot
+    x0, y0, x1, y1 = area
+    for y in range(y0, y1 + 1, 2):
+        row = y * w * 3
+        for x in range(x0, (x0 + x1) // 2, 2):
+            i = row + x * 3
+            if modelish(px[i], px[i + 1], px[i + 2]):
+                return y
+    return h
+
+
+def save_png(display, area, path, shots=12):
+    """Saves the rviz window as a PNG: of a few screenshots over a loop of the replay, the one where the first
+    segment's pole is highest (the README's picture)."""
+    best = None
+    for _ in range(shots):
+        xwd = subprocess.run(["xwd", "-root", "-silent", "-display", display], check=True, capture_output=True).stdout
+        rgb = subprocess.run(["convert", "xwd:-", "-depth", "8", "rgb:-"], input=xwd, check=True,
+                             capture_output=True).stdout
+        top = top_of_left_copy((SCREEN[0], SCREEN[1], rgb), area)
+        if best is None or top < best[0]:
+            best = (top, xwd)
+        time.sleep(0.1)
     subprocess.run(["convert", "xwd:-", "-crop", "%dx%d+0+0" % WINDOW, "+repage", "-strip", "png:" + path],
-                   input=xwd, check=True, capture_output=True)
+                   input=best[1], check=True, capture_output=True)
 
 
 def stop(proc):
@@ -123,6 +152,8 @@ class RvizPanel(unittest.TestCase):
     def test_screenshot_and_clicks_answer(self):
         dataset = rospy.get_param("~dataset")
         self.assertTrue(submit_tiny_queries(2, 4, 0.75, segments=cartpole_segments).success)
+        clips = []  # the panel shows a query once its clip is rendered
+        sub = rospy.Subscriber("/clip_renderer/ready", ClipList, lambda m: clips.append([c.query_id for c in m.clips]))
 
         # Xvfb picks a free display and writes its number to the pipe once it accepts clients
         rfd, wfd = os.pipe()
@@ -157,7 +188,9 @@ class RvizPanel(unittest.TestCase):
                 with open(log.name, errors="replace") as f:
                     self.fail("no 'First better' button on the screen (%s); rviz's output ends:\n%s" %
                               ("; ".join(tries), f.read()[-2000:]))
-            time.sleep(1.0)
+            self.assertTrue(wait_for(lambda: clips and sorted(clips[-1]) == [0, 1], 120), "the clips were not rendered")
+            sub.unregister()
+            time.sleep(2.0)  # the panel shows the query, the Image display its clip
             shot = screenshot(display)
             w, h, px = shot
             sample = px[::97]
@@ -178,14 +211,13 @@ class RvizPanel(unittest.TestCase):
             shot, area = seen
             self.assertGreater(area[2] - area[0], WINDOW[0] // 3, "a narrow 3D view: %s" % (area,))
             if rospy.get_param("~screenshot", ""):
-                time.sleep(2.0)  # a later frame of the loop, the clip shown too
-                save_png(display, rospy.get_param("~screenshot"))
+                save_png(display, area, rospy.get_param("~screenshot"))
 
             subprocess.run(["xdotool", "mousemove", str(first[0]), str(first[1]), "click", "1"], env=env, check=True)
             self.assertTrue(wait_for(lambda: len(answers(dataset)) == 1, 20), "the click delivered no answer")
             self.assertEqual(answers(dataset)[0], (0, "FIRST", "rviz_tester"))
 
-            second = find_colour(screenshot(display), blueish)
+            second = find_colour(screenshot(display), blueish, exclude=area)
             self.assertIsNotNone(second, "no 'Second better' button")
             subprocess.run(["xdotool", "mousemove", str(second[0]), str(second[1]), "click", "1"], env=env, check=True)
             self.assertTrue(wait_for(lambda: len(answers(dataset)) == 2, 20), "the second click delivered no answer")
