@@ -302,13 +302,13 @@ visualization_msgs::MarkerArray QueryMarkers::markers(int frame, const ros::Time
   return out;
 }
 
-visualization_msgs::MarkerArray QueryMarkers::idle(const ros::Time& stamp) const {
+visualization_msgs::MarkerArray QueryMarkers::idle(const ros::Time& stamp, const std::string& text_shown) const {
   visualization_msgs::MarkerArray out;
   Marker clear = marker("", 0, Marker::CUBE, stamp);
   clear.action = Marker::DELETEALL;
   out.markers.push_back(clear);
   Marker text = marker("title", 0, Marker::TEXT_VIEW_FACING, stamp);
-  text.text = "no query pending";
+  text.text = text_shown;
   text.scale.z = 0.25;
   text.pose.position.z = 1;
   out.markers.push_back(text);
@@ -357,7 +357,6 @@ void QueryMarkersNode::on_timer(const ros::WallTimerEvent&) {
       try {
         builder_->set_query(from_msg(*q));
         frame_ = 0;
-        idle_sent_ = false;
         shown = true;
         break;
       } catch (const std::exception& e) {
@@ -374,10 +373,12 @@ void QueryMarkersNode::on_timer(const ros::WallTimerEvent&) {
   if (builder_->has_query()) {
     markers_pub_.publish(builder_->markers(frame_++, now));
     frame_ %= builder_->frames();
-  } else if (!idle_sent_) {
-    markers_pub_.publish(builder_->idle(now));
-    idle_sent_ = true;
+    idle_text_.clear();
+    return;
   }
+  const std::string text = refused_.empty() ? "no query pending" : "no query of this task pending (see the node's log)";
+  if (text != idle_text_) markers_pub_.publish(builder_->idle(now, text));  // once (latched)
+  idle_text_ = text;
 }
 
 }  // namespace hsbc_ros

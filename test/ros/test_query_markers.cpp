@@ -1,7 +1,7 @@
 // The query markers (the pending query replayed in rviz's 3D view), built without a master: one marker per shown
 // geom (three per capsule), the geoms where MuJoCo's kinematics put them, the first copy on the left and the
-// second on the right, looping with the shorter segment holding its last state, labels, the idle message, and a
-// refused query of another model.
+// second on the right, looping with the shorter segment holding its last state, labels, the idle message, a
+// refused query of another model, a tracked body's copies recentred, and every task of the package shown.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -228,4 +228,32 @@ TEST(QueryMarkers, WalkerCopiesAreRecentredOnTheTrackedTorso) {
   EXPECT_LT(b.offset(0).x(), 0);
   EXPECT_GT(b.offset(1).x(), 0);
   EXPECT_LT(b.offset(1).x() - b.offset(0).x(), 5) << "the copies are side by side, not 43 m apart";
+}
+
+TEST(QueryMarkers, EveryTaskIsShownWithFiniteMarkersOfPositiveSize) {
+  for (const char* name : {"cartpole", "walker", "humanoid", "reacher"}) {
+    const auto t = task(name);
+    QueryMarkers b(t, 20);
+    const int nq = t->nq();
+    const mjModel* m = t->model();
+    hsbc::Query q;  // both segments at the model's qpos0, the second with every coordinate nudged
+    q.first = segment(nq, 3, [&](int, double* x) { std::copy(m->qpos0, m->qpos0 + nq, x); });
+    q.second = segment(nq, 3, [&](int s, double* x) {
+      for (int i = 0; i < nq; ++i) x[i] = m->qpos0[i] + 0.05 * s;
+    });
+    ASSERT_NO_THROW(b.set_query(q)) << name;
+    const MarkerArray a = b.markers(1);
+    int shown = 0;
+    for (const auto& k : a.markers) {
+      shown += k.ns == "first";
+      EXPECT_TRUE(std::isfinite(k.pose.position.x) && std::isfinite(k.pose.position.y) && std::isfinite(k.pose.position.z))
+          << name << " " << k.ns << " " << k.id;
+      EXPECT_GT(k.scale.z, 0) << name << " " << k.ns << " " << k.id;
+      if (k.type != Marker::TEXT_VIEW_FACING) {
+        EXPECT_TRUE(k.scale.x > 0 && k.scale.y > 0) << name << " " << k.ns << " " << k.id;
+      }
+    }
+    EXPECT_GT(shown, 2) << name;
+    EXPECT_LT(b.offset(0).dot(b.side()), b.offset(1).dot(b.side())) << name;
+  }
 }

@@ -3,7 +3,8 @@
 // are shown side by side and looping (first on the left, labelled "1", second on the right, "2"), the model's geoms
 // as markers placed by MuJoCo kinematics on the segments' own states: no renderer, no OpenGL.
 //   topics    in: <server>/pending_queries. out: ~markers (visualization_msgs/MarkerArray, latched: a frame every
-//             1/~fps s while a query is pending; DELETEALL and a "no query pending" text once when none is)
+//             1/~fps s while a query is pending; DELETEALL and a "no query pending" text once when none is, or
+//             none of this task: a query whose segments lack the model's states is refused with a ROS_WARN)
 //   params    ~config, ~args (the session's task settings, as the learner's), ~server (default preference_server),
 //             ~fps (default 20; a frame every round(1/(fps dt)) steps, as the clips), ~frame_id (default world),
 //             ~spacing (m between the two copies' centres; default 0: from the extent of the segments' geoms)
@@ -45,8 +46,9 @@ class QueryMarkers {
   /// "second"), a ground tile under each ("ground"), the labels "1" and "2" ("labels") and the query's id and
   /// round ("title"). Requires has_query().
   visualization_msgs::MarkerArray markers(int frame, const ros::Time& stamp = ros::Time());
-  /// DELETEALL, then a "no query pending" text.
-  visualization_msgs::MarkerArray idle(const ros::Time& stamp = ros::Time()) const;
+  /// DELETEALL, then a text (by default "no query pending").
+  visualization_msgs::MarkerArray idle(const ros::Time& stamp = ros::Time(),
+                                       const std::string& text = "no query pending") const;
 
   /// Unit horizontal axis, left to right as the task's camera sees the scene (world x when it looks straight down).
   const Eigen::Vector3d& side() const { return side_; }
@@ -101,7 +103,7 @@ class QueryMarkersNode {
   hsbc_alignment::PendingQueries::ConstPtr latest_;  // the last pending list heard, not yet looked at by the timer
   std::vector<int64_t> refused_;                      // ids already warned about
   int frame_ = 0;
-  bool idle_sent_ = false;
+  std::string idle_text_;  // the idle text last published ("": markers of a query since)
 };
 
 }  // namespace hsbc_ros
