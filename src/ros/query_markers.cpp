@@ -265,7 +265,7 @@ visualization_msgs::MarkerArray QueryMarkers::markers(int frame, const ros::Time
     const Extent& e = ext_[i];
     Marker t = marker("ground", i, Marker::CUBE, stamp);
     const Eigen::Vector3d centre = side_ * (e.lo[0] + e.hi[0]) / 2 + depth_ * (e.lo[1] + e.hi[1]) / 2 +
-                                   up_ * (ground_ - thick / 2) + shift_[i];
+                                   up_ * (ground_ - thick / 2) + offset_[i];  // the extent is the copy's
     t.pose.position = point(centre);
     Eigen::Matrix3d R;
     R << side_, depth_, up_;

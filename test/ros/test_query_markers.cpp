@@ -228,6 +228,12 @@ TEST(QueryMarkers, WalkerCopiesAreRecentredOnTheTrackedTorso) {
   EXPECT_LT(b.offset(0).x(), 0);
   EXPECT_GT(b.offset(1).x(), 0);
   EXPECT_LT(b.offset(1).x() - b.offset(0).x(), 5) << "the copies are side by side, not 43 m apart";
+  for (int i = 0; i < 2; ++i) {  // each copy stands on its ground tile, on the floor plane (z 0)
+    const Marker* tile = find(a0, "ground", i);
+    ASSERT_TRUE(tile);
+    EXPECT_LT(std::abs(tile->pose.position.x - b.offset(i).x()), tile->scale.x / 2) << i;
+    EXPECT_NEAR(tile->pose.position.z + tile->scale.z / 2, 0, 1e-9) << i;
+  }
 }
 
 TEST(QueryMarkers, EveryTaskIsShownWithFiniteMarkersOfPositiveSize) {
