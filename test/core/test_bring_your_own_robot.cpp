@@ -78,6 +78,7 @@ TEST(BringYourOwnRobot, ABrokenTaskFileIsRefusedWithTheReason) {
 
 TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   const std::string out = ::testing::TempDir() + "/byo_reacher";
+  run_command("rm -rf " + out);  // a fresh session (hsbc_session refuses a directory that holds one)
   const RunResult r = run_command(std::string(HSBC_SESSION_EXE) + " --config " + kConfig +
                                   "/session.yaml task=reacher rounds=4 members=8 max_rollouts_per_round=3 "
                                   "task_overrides.random_rounds=2 task_overrides.eval_length=60 eval_clip=false "
