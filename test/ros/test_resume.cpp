@@ -65,17 +65,13 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   std::string dir, args;
   ASSERT_TRUE(pnh.getParam("session_dir", dir));
   ASSERT_TRUE(pnh.getParam("args", args));
-  hsbc_alignment::LearningStatus last, first_planning;
+  hsbc_alignment::LearningStatus last, first_resumed;  // the first status of the resumed learner, whatever its stage
   bool resumed = false;
-  std::string resumed_message;
   hsbc_alignment::RewardEnsemble ens;
   auto s1 = nh.subscribe<hsbc_alignment::LearningStatus>("/learner/status", 100,
                                                          [&](const hsbc_alignment::LearningStatus::ConstPtr& m) {
                                                            last = *m;
-                                                           if (!resumed) return;
-                                                           if (m->state == "starting") resumed_message = m->message;
-                                                           if (m->state == "planning" && first_planning.state.empty())
-                                                             first_planning = *m;
+                                                           if (resumed && first_resumed.state.empty()) first_resumed = *m;
                                                          });
   auto s2 = nh.subscribe<hsbc_alignment::RewardEnsemble>("/learner/ensemble", 10,
                                                          [&](const hsbc_alignment::RewardEnsemble::ConstPtr& m) { ens = *m; });
@@ -96,6 +92,10 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   int st = 0;
   waitpid(pid, &st, 0);
   ASSERT_TRUE(WIFSIGNALED(st));
+  for (int i = 0; i < 20; ++i) {  // what the killed learner had sent
+    ros::spinOnce();
+    ros::WallDuration(0.01).sleep();
+  }
   const int killed_after = last.round;
   ASSERT_LT(killed_after, 6) << "the session ended before the kill";
 
@@ -104,6 +104,14 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   waitpid(pid, &st, 0);
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "starting over an existing session must fail";
 
+  // the rounds completed before the kill, as rounds.csv has them (with their times): a resume that ran them again
+  // would write other times
+  std::string done_rows;
+  {
+    std::istringstream rows(slurp(dir + "/rounds.csv"));
+    std::string line;
+    for (int i = 0; i <= killed_after && std::getline(rows, line); ++i) done_rows += line + "\n";
+  }
   last = hsbc_alignment::LearningStatus();
   resumed = true;
   pid = start_learner(dir, args, true);
@@ -112,11 +120,12 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   ASSERT_EQ(last.state, "done") << last.message;
   EXPECT_EQ(last.round, 6);
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
-  // resumed from the checkpoint of the last round completed before the kill (or of the one it was ending)
-  EXPECT_NE(resumed_message.find("resumed from"), std::string::npos) << resumed_message;
-  EXPECT_GE(first_planning.round, killed_after) << "the resumed learner ran completed rounds again";
-  EXPECT_LE(first_planning.round, killed_after + 1);
-  EXPECT_EQ(first_planning.message, "round " + std::to_string(first_planning.round + 1));
+  // resumed from the checkpoint of the last round completed before the kill (or of the one it was ending), without
+  // running a completed round again
+  EXPECT_FALSE(first_resumed.state.empty());
+  EXPECT_GE(first_resumed.round, killed_after) << "the resumed learner ran completed rounds again";
+  EXPECT_LE(first_resumed.round, killed_after + 1);
+  EXPECT_EQ(slurp(dir + "/rounds.csv").substr(0, done_rows.size()), done_rows) << "completed rounds were run again";
 
   // the dataset: every query asked once, answered once, ids without a gap
   const hsbc::DatasetContents ds = hsbc::read_dataset(dir + "/preferences.log");
