@@ -163,7 +163,7 @@ void visit(IO& io, RoundRecord& r) {
   io(r.fallback), io(r.asked), io(r.answered), io(r.skipped), io(r.equal), io(r.false_labels), io(r.total_labels);
   io(r.survivors), io(r.densified), io(r.train_steps), io(r.loss), io(r.mean_disagreement), io(r.label_agreement);
   io(r.t_rollout), io(r.t_query), io(r.t_train), io(r.t_eval), io(r.t_round), io(r.eta_seconds), io(r.eval_return);
-  io(r.eval_pearson);
+  io(r.eval_pearson), io(r.eval_learned_reward);
 }
 template <class IO>
 void visit(IO& io, EvalResult& e) {
