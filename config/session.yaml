@@ -1,7 +1,7 @@
 # The default session of hsbc_session (the README's main job): cartpole, HSBC with gamma 0.3, a teacher that
 # flips exactly 2 of every 10 labels (20 % false labels), the spec's reference settings. gamma 0.3 leaves the true
 # reward one vote of slack per batch of 10 (gamma 0.2, "matched", leaves none): 0.91 of the oracle against 0.77 over
-# 5 seeds, and faster (see the README's benchmarks). Rule: gamma at least one vote above the expected error rate.
+# 5 seeds, and faster (the README's results). Rule: gamma at least one vote above the expected error rate.
 task: cartpole            # a name under config/tasks/ or a path to a task YAML
 method: hsbc              # hsbc | bt
 teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp; none: people (or a node) answer
@@ -17,8 +17,8 @@ max_rollouts_per_round: 12
 parallel_rollouts: 1      # rollouts planned at once per wave (e.g. one per planner node); 1: the reference
 buffer_resample: 40       # extra buffer-vs-buffer pairs per rollout while short of candidates (0: reference)
 new_pairs_first: false    # true: ask the passing new-vs-buffer pairs first, buffer pairs only fill the batch
-                          # (with buffer_resample 200: ~1 rollout a round, 168-264 s, 0.85 of the oracle over 5
-                          # seeds against 0.91; see the README's limitations)
+                          # (with buffer_resample 200: about one rollout a round, faster sessions, a little
+                          # worse learning; measured in bench/results/history.md)
 eval_every: 0             # 0: evaluate after the last round only
 eval_rollouts: 1
 eval_oracle: true         # also plan on the ground-truth reward (when the task has one): fraction_of_oracle
