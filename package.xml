@@ -29,6 +29,7 @@
   <depend>rviz</depend>
   <depend>pluginlib</depend>
   <exec_depend>message_runtime</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>roslaunch</test_depend>

@@ -11,7 +11,7 @@ WS="$ROOT/.catkin_ws"
 PACKAGES=(
   build-essential cmake git pkg-config
   catkin ros-core-dev ros-message-generation ros-std-msgs ros-std-srvs python3-std-srvs python3-rospy python3-rostest librostest-dev
-  python3-roslaunch rosbash
+  python3-roslaunch rosbash python3-matplotlib
   libactionlib-dev ros-actionlib-msgs libactionlib-msgs-dev python3-actionlib-msgs
   libtf2-ros-dev libsensor-msgs-dev ros-sensor-msgs python3-sensor-msgs libgeometry-msgs-dev ros-geometry-msgs
   python3-geometry-msgs libvisualization-msgs-dev ros-visualization-msgs python3-visualization-msgs
