@@ -32,6 +32,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>
+  <test_depend>python3-nose</test_depend>
   <test_depend>roslaunch</test_depend>
   <export>
     <rviz plugin="${prefix}/plugin_description.xml"/>

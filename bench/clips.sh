@@ -5,7 +5,7 @@
 # all ten clips to be rendered (so none is skipped as answered). Writes bench/results/clips.md.
 #   bench/clips.sh [rounds] [teacher_delay_s]      (default: 3 rounds, 25 s)
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="/usr/bin:$PATH"
 ROUNDS="${1:-3}"
 DELAY="${2:-25}"

@@ -7,7 +7,7 @@
 #   bench/planners.sh [rounds] [seed]        (default: 15 rounds -- 5 random-policy, 10 MPPI -- seed 1)
 # Run it on an otherwise idle machine.
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="/usr/bin:$PATH"
 ROUNDS="${1:-15}"
 SEED="${2:-1}"

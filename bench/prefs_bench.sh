@@ -4,7 +4,7 @@
 # was acknowledged is counted against what is on disk. Writes bench/results/preference_server.md.
 #   bench/prefs_bench.sh [count]        (default 5000 answers)
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="/usr/bin:$PATH"
 COUNT="${1:-5000}"
 "$ROOT/scripts/setup.sh"

@@ -7,7 +7,7 @@
 # timing columns, summary.json but wall_seconds. Writes bench/results/resume.md.
 #   bench/resume.sh [K] [SEED]
 set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 K="${1:-40}"
 SEED="${2:-1}"
 EXE="$ROOT/.catkin_ws/devel/lib/hsbc_alignment/hsbc_session"

@@ -5,7 +5,7 @@
 #   [COOLDOWN=s] bench/ros_overhead.sh [rounds] [seed]   (default: 51 rounds, seed 1: the README's main job)
 # Run it on an otherwise idle machine: both runs use 2 threads.
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="/usr/bin:$PATH"
 ROUNDS="${1:-51}"
 SEED="${2:-1}"

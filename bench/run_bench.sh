@@ -2,7 +2,7 @@
 # Builds, then runs the quick benchmarks: MPPI (cartpole, walker), training, oracle planners (cartpole, walker,
 # humanoid with reduced sample counts). Results in bench/results/. The cartpole table: bench/cartpole_table.py.
 set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 BIN="$ROOT/.catkin_ws/devel/lib/hsbc_alignment"

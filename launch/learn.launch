@@ -4,7 +4,8 @@
      is "none", the synthetic teacher.
      Defaults: cartpole, HSBC with gamma 0.3 (one vote of slack for 20 % false labels), a teacher flipping exactly 2 of every 10 labels (20 % false), headless.
      With teacher:=none the queries wait for a person: see scripts/ and `rosservice call /preference_server/answer`.
-     The launch ends when the learner ends (required). -->
+     The launch ends by itself, exit status 0, when the session is done: every other node ends once the learner's
+     status says done (or failed), then the learner ends. -->
 <launch>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc"/>
@@ -27,24 +28,26 @@
   <arg name="ttl" default="0"/>  <!-- seconds a query stays asked before it is asked again; 0: never -->
   <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
   <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
-  <arg name="bag" default=""/>  <!-- also record the preference dataset (queries and answers) to this bag file -->
+  <arg name="bag" default=""/>  <!-- also write the preference dataset (queries and answers) to this bag file -->
+  <!-- the topic whose "done" ends the other nodes ("": they run until stopped) -->
+  <arg name="session_status" default="/learner/status"/>
   <!-- the session's teacher setting: "none" when people answer (the task then needs no ground-truth reward) -->
   <arg name="session_teacher" value="$(arg teacher)"/>
   <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>
 
-  <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen" required="true">
+  <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen">
     <param name="dataset" value="$(arg session_dir)/preferences.log"/>
     <param name="sync" value="$(arg sync)"/>
+    <param name="bag" value="$(arg bag)"/>
+    <param name="session_status" value="$(arg session_status)"/>
   </node>
-
-  <node if="$(eval bag != '')" pkg="rosbag" type="record" name="dataset_recorder"
-        args="-O $(arg bag) /preference_server/queries /preference_server/answers"/>
 
   <node if="$(eval teacher != 'none')" pkg="hsbc_alignment" type="synthetic_teacher" name="synthetic_teacher" output="screen">
     <param name="teacher" value="$(arg teacher)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="delay" value="$(arg teacher_delay)"/>
     <param name="limit" value="$(arg teacher_limit)"/>
+    <param name="session_status" value="$(arg session_status)"/>
   </node>
 
   <include if="$(eval int(planners) > 0)" file="$(find hsbc_alignment)/launch/planners.launch">
@@ -53,15 +56,15 @@
     <arg name="args" value="$(arg session_args)"/>
     <arg name="threads" value="$(arg planner_threads)"/>
     <arg name="publish_rate" value="$(arg planner_rate)"/>
+    <arg name="session_status" value="$(arg session_status)"/>
   </include>
 
-  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" required="true">
+  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
     <param name="ttl" value="$(arg ttl)"/>
     <param name="resume" value="$(arg resume)"/>
     <param name="planners" value="$(arg planners)"/>
-    <param name="wait_for_recorder" value="$(eval bag != '')"/>
     <param name="args" value="$(arg session_args)"/>
   </node>
 </launch>

@@ -56,11 +56,13 @@
     <param name="width" value="$(arg clip_width)"/>
     <param name="height" value="$(arg clip_height)"/>
     <param name="fps" value="$(arg clip_fps)"/>
+    <param name="session_status" value="/learner/status"/>
   </node>
   <!-- the oldest pending query replayed in rviz's 3D view (rviz/human.rviz): both segments as markers, side by side -->
   <node pkg="hsbc_alignment" type="query_markers" name="query_markers" output="screen">
     <param name="config" value="$(arg config)"/>
     <param name="args" value="task=$(arg task) $(arg args)"/>
     <param name="fps" value="$(arg clip_fps)"/>
+    <param name="session_status" value="/learner/status"/>
   </node>
 </launch>

@@ -8,11 +8,13 @@
   <arg name="args" default=""/>
   <arg name="threads" default="2"/>
   <arg name="publish_rate" default="30"/>
-  <node if="$(eval int(count) > 0)" pkg="hsbc_alignment" type="planner" name="planner_$(arg count)" output="screen" required="true">
+  <arg name="session_status" default=""/>  <!-- e.g. /learner/status: the planners end when it says done -->
+  <node if="$(eval int(count) > 0)" pkg="hsbc_alignment" type="planner" name="planner_$(arg count)" output="screen">
     <param name="config" value="$(arg config)"/>
     <param name="args" value="$(arg args)"/>
     <param name="threads" value="$(arg threads)"/>
     <param name="publish_rate" value="$(arg publish_rate)"/>
+    <param name="session_status" value="$(arg session_status)"/>
   </node>
   <include if="$(eval int(count) > 1)" file="$(find hsbc_alignment)/launch/planners.launch">
     <arg name="count" value="$(eval int(count) - 1)"/>
@@ -20,5 +22,6 @@
     <arg name="args" value="$(arg args)"/>
     <arg name="threads" value="$(arg threads)"/>
     <arg name="publish_rate" value="$(arg publish_rate)"/>
+    <arg name="session_status" value="$(arg session_status)"/>
   </include>
 </launch>

@@ -14,7 +14,7 @@
   <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_replay)"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
   <arg name="args" default=""/>
-  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" required="true">
+  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
     <param name="replay" value="$(arg dataset)"/>

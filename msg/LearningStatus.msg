@@ -7,9 +7,9 @@ string message
 int32 round               # rounds completed
 int32 rounds              # rounds in the session
 int32 asked               # queries asked in the current round so far
-int32 answered
-int32 skipped
-int32 outstanding
+int32 answered            # labels the current round has so far (between rounds: the last round's)
+int32 skipped             # SKIP answers of the current round (another query is asked for each)
+int32 outstanding         # queries asked and not answered yet
 int32 total_labels
 int32 survivors
 int32 members

@@ -2,7 +2,7 @@
 # The core library must stay ROS-free: no core source may include a ROS header, and the built core library
 # may link no ROS library. Exits non-zero naming the offender.
 set -uo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 fail=0
 hits=$(grep -rnE '#include *[<"](ros/|ros\.h|actionlib|tf2|tf/|rosbag|roscpp|rospy|message_filters|pluginlib|nodelet|[a-z_]+_msgs/|[a-z_]+_srvs/)' \
   "$ROOT/src/core" "$ROOT/include/hsbc_alignment/core" 2>/dev/null)

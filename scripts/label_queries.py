@@ -102,15 +102,16 @@ class Labeller:
     def next_query(self):
         said_wait = False
         while not rospy.is_shutdown():
-            res = self.call("pending", ListPending, False)
+            # without clips the segments say which rollout and steps a query shows
+            res = self.call("pending", ListPending, not self.clips)
             if res is None:
                 return None, 0
-            ready = [q for q in res.queries if q.id not in self.skipped and self.clip_of(q.id) != ""]
+            ready = [q for q in (res.queries or res.headers) if q.id not in self.skipped and self.clip_of(q.id) != ""]
             if ready:
-                return ready[0], len(res.queries)
+                return ready[0], len(res.headers)
             if not said_wait:
                 say("label_queries: no query to answer yet (%d pending%s); waiting" %
-                    (len(res.queries), ", waiting for clips in " + self.clips if self.clips and res.queries else ""))
+                    (len(res.headers), ", waiting for clips in " + self.clips if self.clips and res.headers else ""))
                 said_wait = True
             line = self.input.poll(0.2)
             if line == "" or (line is not None and line.strip().lower() == "q"):
@@ -136,7 +137,7 @@ class Labeller:
                 say("  clip: %s  (left: first, right: second)" % clip)
                 if self.viewer:
                     subprocess.Popen([self.viewer, clip], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            else:
+            elif hasattr(q, "first"):
                 say("  first: rollout %d from step %d; second: rollout %d from step %d (no clips: start a "
                     "clip_renderer, or use learn_human.launch)" % (q.first.traj_seed, q.first.start,
                                                                    q.second.traj_seed, q.second.start))

@@ -9,7 +9,7 @@
 #   scripts/run_session.sh method:=bt hsbc.max_steps=200
 # Without ROS: .catkin_ws/devel/lib/hsbc_alignment/hsbc_session --config config/session.yaml key=value ...
 set -eo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # ROS tools start with "#!/usr/bin/env python3": make that Debian's python3 (which has rospy), not a pyenv one
 export PATH="/usr/bin:$PATH"
 "$ROOT/scripts/setup.sh"

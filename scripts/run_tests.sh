@@ -2,7 +2,7 @@
 # Sets everything up, then runs every test: the core-dependency check, the gtest suites (no ROS master) and
 # any rostest suites, through catkin. Exits non-zero on any failure.
 set -uo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # ROS tools start with "#!/usr/bin/env python3": make that Debian's python3 (which has rospy), not a pyenv one
 export PATH="/usr/bin:$PATH"
 WS="$ROOT/.catkin_ws"

@@ -1,17 +1,5 @@
 // planner: see include/hsbc_alignment/ros/planner_node.hpp
-#include <ros/ros.h>
-
 #include "hsbc_alignment/ros/planner_node.hpp"
+#include "hsbc_alignment/ros/node_main.hpp"
 
-int main(int argc, char** argv) {
-  ros::init(argc, argv, "planner");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    hsbc_ros::PlannerNode node(nh, pnh);
-    ros::spin();  // the action server executes goals in its own thread
-  } catch (const std::exception& e) {
-    ROS_FATAL("planner: %s", e.what());
-    return 1;
-  }
-  return 0;
-}
+int main(int argc, char** argv) { return hsbc_ros::run_node<hsbc_ros::PlannerNode>(argc, argv, "planner"); }

@@ -1,17 +1,5 @@
 // preference_server: see include/hsbc_alignment/ros/preference_server.hpp
-#include <ros/ros.h>
-
 #include "hsbc_alignment/ros/preference_server.hpp"
+#include "hsbc_alignment/ros/node_main.hpp"
 
-int main(int argc, char** argv) {
-  ros::init(argc, argv, "preference_server");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    hsbc_ros::PreferenceServer server(nh, pnh);
-    ros::spin();
-  } catch (const std::exception& e) {
-    ROS_FATAL("preference_server: %s", e.what());
-    return 1;
-  }
-  return 0;
-}
+int main(int argc, char** argv) { return hsbc_ros::run_node<hsbc_ros::PreferenceServer>(argc, argv, "preference_server"); }

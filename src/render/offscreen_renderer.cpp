@@ -8,6 +8,7 @@
 #include <csignal>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <mutex>
 #include <stdexcept>
@@ -191,6 +192,28 @@ std::string shell_quote(const std::string& s) {
   return o + "'";
 }
 }  // namespace
+
+#ifndef HSBC_SOURCE_SCRIPTS_DIR
+#define HSBC_SOURCE_SCRIPTS_DIR "scripts"
+#endif
+
+bool write_learning_curve(const std::string& dir, std::string* why) {
+  const char* env = std::getenv("HSBC_SCRIPTS_DIR");
+  const std::string script = std::string(env && *env ? env : HSBC_SOURCE_SCRIPTS_DIR) + "/plot_session.py";
+  const std::string log = dir + "/learning_curve.log";
+  const std::string cmd = "/usr/bin/python3 " + shell_quote(script) + " --quiet " + shell_quote(dir) + " >" +
+                          shell_quote(log) + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  std::string err;
+  {
+    std::ifstream in(log);
+    std::getline(in, err);
+  }
+  std::remove(log.c_str());
+  if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0) return true;
+  if (why) *why = err.empty() ? "'" + cmd + "' failed" : err;
+  return false;
+}
 
 void write_clip(const std::vector<Image>& frames, double fps, const std::string& path) {
   if (frames.empty()) throw std::invalid_argument("clip '" + path + "': no frames");

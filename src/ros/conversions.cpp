@@ -64,6 +64,17 @@ hsbc_alignment::Query to_msg(const hsbc::Query& q, int64_t group, double posted,
 
 hsbc_alignment::Query to_msg(const hsbc::PendingQuery& p) { return to_msg(p.query, p.group, p.posted, p.expires); }
 
+hsbc_alignment::QueryHeader to_header_msg(const hsbc::PendingQuery& p) {
+  hsbc_alignment::QueryHeader h;
+  h.id = p.query.id;
+  h.round = p.query.round;
+  h.group = p.group;
+  h.disagreement = p.query.disagreement;
+  h.posted = stamp(p.posted);
+  h.expires = stamp(p.expires);
+  return h;
+}
+
 hsbc::Query from_msg(const hsbc_alignment::Query& m) {
   hsbc::Query q;
   q.id = m.id;

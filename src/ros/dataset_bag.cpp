@@ -20,29 +20,57 @@ namespace {
 ros::Time bag_time(double t) { return t > ros::TIME_MIN.toSec() ? ros::Time(t) : ros::TIME_MIN; }
 }  // namespace
 
-void write_dataset_bag(const hsbc::DatasetContents& d, const std::string& bag_path, const std::string& ns) {
-  rosbag::Bag bag;
+DatasetBagWriter::DatasetBagWriter(const std::string& bag_path, const std::string& ns)
+    : bag_(std::make_unique<rosbag::Bag>()), path_(bag_path), ns_(ns) {
   try {
-    bag.open(bag_path, rosbag::bagmode::Write);
-    std::map<int64_t, double> posted;
-    for (const auto& q : d.queries) {
-      posted.emplace(q.query.id, q.posted);
-      bag.write(ns + "/queries", bag_time(q.posted), to_msg(q));
-    }
-    for (const auto& a : d.answers) {
-      hsbc_alignment::Answer m;
-      m.query_id = a.query.id;
-      m.answer = to_answer_code(a.answer);
-      m.answerer = a.answerer;
-      const auto it = posted.find(a.query.id);
-      const ros::Time t = bag_time(it == posted.end() ? 0.0 : it->second);
-      m.stamp = t;
-      bag.write(ns + "/answers", t, m);
-    }
-    bag.close();
+    bag_->open(bag_path, rosbag::bagmode::Write);
   } catch (const rosbag::BagException& e) {
     throw std::runtime_error("bag '" + bag_path + "': " + e.what());
   }
+}
+
+DatasetBagWriter::~DatasetBagWriter() {
+  try {
+    bag_->close();
+  } catch (const rosbag::BagException&) {  // nothing more to do in a destructor; the records written stay
+  }
+}
+
+void DatasetBagWriter::write(const hsbc_alignment::Query& q) {
+  try {
+    bag_->write(ns_ + "/queries", bag_time(q.posted.toSec()), q);
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error("bag '" + path_ + "': " + e.what());
+  }
+}
+
+void DatasetBagWriter::write(const hsbc_alignment::Answer& a) {
+  try {
+    bag_->write(ns_ + "/answers", bag_time(a.stamp.toSec()), a);
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error("bag '" + path_ + "': " + e.what());
+  }
+}
+
+void DatasetBagWriter::write(const hsbc::DatasetContents& d) {
+  std::map<int64_t, double> posted;
+  for (const auto& q : d.queries) {
+    posted.emplace(q.query.id, q.posted);
+    write(to_msg(q));
+  }
+  for (const auto& a : d.answers) {
+    hsbc_alignment::Answer m;
+    m.query_id = a.query.id;
+    m.answer = to_answer_code(a.answer);
+    m.answerer = a.answerer;
+    const auto it = posted.find(a.query.id);
+    m.stamp = bag_time(it == posted.end() ? 0.0 : it->second);
+    write(m);
+  }
+}
+
+void write_dataset_bag(const hsbc::DatasetContents& d, const std::string& bag_path, const std::string& ns) {
+  DatasetBagWriter(bag_path, ns).write(d);
 }
 
 hsbc::DatasetContents read_dataset_bag(const std::string& bag_path) {

@@ -244,6 +244,10 @@ void LearnerNode::collect_answers() {
   }
   std::lock_guard<std::mutex> lk(snap_mu_);
   status_.outstanding = static_cast<int>(session_->outstanding_ids().size());
+  if (session_->in_round()) {  // the open round's answers so far (publish_round sets the closed round's)
+    status_.answered = session_->batch_answered();
+    status_.skipped = session_->batch_skipped();
+  }
 }
 
 void LearnerNode::publish_round(const hsbc::RoundRecord& r) {
@@ -390,6 +394,10 @@ int LearnerNode::finish() {
     std::string why;
     if (!hsbc::write_evaluation_clip(session_->shared_task(), rollouts.front(), cfg_.output_dir + "/evaluation.gif", &why))
       ROS_WARN("learner: no evaluation clip: %s", why.c_str());
+  }
+  if (!cfg_.output_dir.empty()) {
+    std::string why;
+    if (!hsbc::write_learning_curve(cfg_.output_dir, &why)) ROS_WARN("learner: no learning_curve.png: %s", why.c_str());
   }
   set_state("done", b);
   ROS_INFO("learner: done: %s", b);

@@ -4,6 +4,7 @@
 #include <hsbc_alignment/PendingQueries.h>
 
 #include "hsbc_alignment/ros/conversions.hpp"
+#include "hsbc_alignment/ros/dataset_bag.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
 
 namespace hsbc_ros {
@@ -16,6 +17,11 @@ PreferenceServer::PreferenceServer(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
   if (!(publish_period_ > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("publish_period") + " must be > 0");
   if (!(expiry_period_ > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("expiry_period") + " must be > 0");
   store_ = std::make_unique<hsbc::PreferenceStore>(path, sync);
+  const std::string bag = param_or<std::string>(pnh, "bag", "");
+  if (!bag.empty()) {
+    bag_ = std::make_unique<DatasetBagWriter>(bag, pnh.getNamespace());
+    bag_->write(hsbc::read_dataset(path));  // what the dataset held already (a resumed session)
+  }
   pending_pub_ = pnh.advertise<hsbc_alignment::PendingQueries>("pending_queries", 1, /*latch=*/true);
   answers_pub_ = pnh.advertise<hsbc_alignment::Answer>("answers", 1000);
   queries_pub_ = pnh.advertise<hsbc_alignment::Query>("queries", 1000);
@@ -27,8 +33,8 @@ PreferenceServer::PreferenceServer(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
     publish_pending_locked();
   }
   timer_ = pnh.createTimer(ros::Duration(std::min(publish_period_, expiry_period_)), &PreferenceServer::on_timer, this);
-  ROS_INFO("preference_server: dataset %s (%zu answered, %zu pending)%s", path.c_str(), store_->answered_count(),
-           store_->pending().size(), sync ? ", fdatasync on every record" : "");
+  ROS_INFO("preference_server: dataset %s (%zu answered, %zu pending)%s%s", path.c_str(), store_->answered_count(),
+           store_->pending().size(), sync ? ", fdatasync on every record" : "", bag.empty() ? "" : (", bag " + bag).c_str());
 }
 
 bool PreferenceServer::on_submit(hsbc_alignment::SubmitQueries::Request& req, hsbc_alignment::SubmitQueries::Response& res) {
@@ -53,20 +59,31 @@ bool PreferenceServer::on_submit(hsbc_alignment::SubmitQueries::Request& req, hs
   }
   if (res.success) {
     dirty_ = true;
-    for (const auto& q : qs)  // for rosbag record; the dataset file has them already
-      if (const hsbc::PendingQuery* p = store_->find_pending(q.id)) queries_pub_.publish(to_msg(*p));
+    for (const auto& q : qs)  // the dataset as a stream; the dataset file has them already
+      if (const hsbc::PendingQuery* p = store_->find_pending(q.id)) {
+        const hsbc_alignment::Query m = to_msg(*p);
+        queries_pub_.publish(m);
+        write_bag(m);
+      }
   }
   return true;
+}
+
+template <class Msg>
+void PreferenceServer::write_bag(const Msg& m) {
+  if (!bag_) return;
+  try {
+    bag_->write(m);
+  } catch (const std::exception& e) {  // the dataset file has the record: the bag is a copy, the session goes on
+    ROS_ERROR_THROTTLE(10, "preference_server: %s", e.what());
+  }
 }
 
 bool PreferenceServer::on_pending(hsbc_alignment::ListPending::Request& req, hsbc_alignment::ListPending::Response& res) {
   std::lock_guard<std::mutex> lk(mu_);
   for (const auto* p : store_->pending()) {
-    res.queries.push_back(to_msg(*p));
-    if (!req.with_segments) {
-      res.queries.back().first = hsbc_alignment::Segment();
-      res.queries.back().second = hsbc_alignment::Segment();
-    }
+    res.headers.push_back(to_header_msg(*p));
+    if (req.with_segments) res.queries.push_back(to_msg(*p));
   }
   return true;
 }
@@ -96,6 +113,7 @@ bool PreferenceServer::on_answer(hsbc_alignment::AnswerQuery::Request& req, hsbc
     m.answerer = req.answerer;
     m.stamp = now;
     answers_pub_.publish(m);
+    write_bag(m);
     dirty_ = true;
   }
   return true;

@@ -131,6 +131,11 @@ int main(int argc, char** argv) {
         else
           std::fprintf(stderr, "hsbc_session: no evaluation clip: %s\n", why.c_str());
       }
+      std::string why;
+      if (hsbc::write_learning_curve(cfg.output_dir, &why))
+        files += ",learning_curve.png";
+      else
+        std::fprintf(stderr, "hsbc_session: no learning_curve.png: %s\n", why.c_str());
       std::printf("wrote %s/{%s}\n", cfg.output_dir.c_str(), files.c_str());
     }
     return 0;

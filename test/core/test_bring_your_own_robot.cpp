@@ -91,6 +91,9 @@ TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   EXPECT_NE(summary.find("\"ground_truth\": true"), std::string::npos) << summary;
   EXPECT_EQ(summary.find("\"oracle_return\": null"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"labels\": 40"), std::string::npos) << summary;
+  // the learning curves, drawn from rounds.csv and summary.json
+  EXPECT_NE(r.output.find("learning_curve.png"), std::string::npos) << r.output;
+  EXPECT_EQ(read(out + "/learning_curve.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
   // with people: teacher none is for the ROS session (hsbc_session asks its own teacher) and says so
   const RunResult p = run_command(std::string(HSBC_SESSION_EXE) + " --config " + kConfig + "/session.yaml task=reacher teacher=none");
   EXPECT_EQ(p.status, 1);

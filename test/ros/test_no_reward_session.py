@@ -89,6 +89,8 @@ class NoRewardSession(unittest.TestCase):
         self.assertTrue(all(l["first_true_mean"] == "" and l["second_true_mean"] == "" for l in labels))
         with open(os.path.join(session_dir, "evaluation.gif"), "rb") as f:
             self.assertEqual(f.read(6), b"GIF89a")
+        with open(os.path.join(session_dir, "learning_curve.png"), "rb") as f:
+            self.assertEqual(f.read(8), b"\x89PNG\r\n\x1a\n")
 
 
 if __name__ == "__main__":

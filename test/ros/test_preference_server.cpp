@@ -68,9 +68,18 @@ TEST(PreferenceServerNode, BadAnswersAreRefusedAndNothingIsRecorded) {
   hsbc_alignment::ListPending list;
   list.request.with_segments = false;
   ASSERT_TRUE(ros::service::call("/preference_server/pending", list));
+  ASSERT_EQ(list.response.headers.size(), 3u);
+  EXPECT_EQ(list.response.headers[0].id, 1);
+  EXPECT_EQ(list.response.headers[2].id, 3);
+  EXPECT_EQ(list.response.headers[0].group, 1);
+  EXPECT_GT(list.response.headers[0].posted.toSec(), 0.0);
+  EXPECT_TRUE(list.response.queries.empty()) << "no segments unless asked for";
+  list.request.with_segments = true;
+  ASSERT_TRUE(ros::service::call("/preference_server/pending", list));
   ASSERT_EQ(list.response.queries.size(), 3u);
-  EXPECT_EQ(list.response.queries[0].id, 1);
-  EXPECT_TRUE(list.response.queries[0].first.features.empty());
+  ASSERT_EQ(list.response.headers.size(), 3u);
+  EXPECT_EQ(list.response.queries[1].id, list.response.headers[1].id);
+  EXPECT_FALSE(list.response.queries[0].first.features.empty());
 
   hsbc_alignment::AnswerQuery ok;
   ok.request.query_id = 2;

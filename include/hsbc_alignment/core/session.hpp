@@ -103,6 +103,10 @@ class Session {
   bool give_answer(int64_t id, Answer a, const std::string& answerer, std::string* why = nullptr);
   bool batch_complete() const;   // N answered, or no candidate left and nothing outstanding
   bool in_round() const { return in_round_; }
+  /// Labels of the open round's batch so far (answered, SKIP not counted) and the SKIP answers it got (0, 0 between
+  /// rounds).
+  int batch_answered() const { return in_round_ ? static_cast<int>(cur_.batch.size()) : 0; }
+  int batch_skipped() const { return in_round_ ? cur_.rec.skipped : 0; }
   std::vector<int64_t> outstanding_ids() const;
   const Query* outstanding_query(int64_t id) const;
   RoundRecord end_round();

@@ -62,6 +62,11 @@ std::vector<Image> render_trajectory_frames(OffscreenRenderer& r, const Trajecto
 bool write_evaluation_clip(std::shared_ptr<const Task> task, const Trajectory& t, const std::string& path,
                            std::string* why = nullptr);
 
+/// Draws a session directory's learning curves into <dir>/learning_curve.png with scripts/plot_session.py (Debian's
+/// python3 and matplotlib; the script's folder is HSBC_SCRIPTS_DIR, or the source tree's scripts/). Returns false,
+/// with the script's message in *why, when it cannot: like the clip, the picture is not part of the results.
+bool write_learning_curve(const std::string& dir, std::string* why = nullptr);
+
 /// Writes frames as a clip a person can open, by the path's extension: .gif (animated, looping) or .mp4 (H.264),
 /// encoded by ffmpeg (Debian's). The file appears complete or not at all (written aside, then renamed). Throws
 /// std::runtime_error with ffmpeg's message when encoding fails, std::invalid_argument for an unknown extension.

@@ -7,6 +7,7 @@
 #include <hsbc_alignment/LearningStatus.h>
 #include <hsbc_alignment/PlanTrajectoryAction.h>
 #include <hsbc_alignment/Query.h>
+#include <hsbc_alignment/QueryHeader.h>
 #include <hsbc_alignment/RewardEnsemble.h>
 #include <hsbc_alignment/Segment.h>
 #include <hsbc_alignment/Trajectory.h>
@@ -24,6 +25,8 @@ hsbc::Segment from_msg(const hsbc_alignment::Segment& m);
 
 hsbc_alignment::Query to_msg(const hsbc::Query& q, int64_t group = 0, double posted = 0, double expires = 0);
 hsbc_alignment::Query to_msg(const hsbc::PendingQuery& p);
+/// The query's id, round, group, disagreement and times, without its segments.
+hsbc_alignment::QueryHeader to_header_msg(const hsbc::PendingQuery& p);
 hsbc::Query from_msg(const hsbc_alignment::Query& m);
 
 /// Answer constants <-> the core's enum; from_answer_code returns false for a value that is no answer.

@@ -5,9 +5,10 @@
 // later hears the answers on ~answers.
 //   services  ~submit (SubmitQueries), ~pending (ListPending), ~answer (AnswerQuery)
 //   topics    ~pending_queries (PendingQueries, latched), ~answers (Answer, every accepted answer), ~queries (Query,
-//             every accepted submission): ~queries and ~answers are the dataset as a stream, for `rosbag record`
-//             (learn.launch bag:=...); a bag of them replays like the dataset file (see dataset_bag.hpp)
+//             every accepted submission): ~queries and ~answers are the dataset as a stream
 //   params    ~dataset (path, required), ~sync (bool, fdatasync every record; default false),
+//             ~bag (path; the dataset also written to this bag as it grows, the ~queries and ~answers messages
+//             (learn.launch bag:=...); a bag replays like the dataset file, see dataset_bag.hpp),
 //             ~publish_period (s, default 0.05: pending_queries at most this often), ~expiry_period (s, default 0.5)
 #include <ros/ros.h>
 
@@ -20,6 +21,7 @@
 #include <hsbc_alignment/SubmitQueries.h>
 
 #include "hsbc_alignment/core/preference_store.hpp"
+#include "hsbc_alignment/ros/dataset_bag.hpp"
 
 namespace hsbc_ros {
 
@@ -34,10 +36,13 @@ class PreferenceServer {
   bool on_answer(hsbc_alignment::AnswerQuery::Request& req, hsbc_alignment::AnswerQuery::Response& res);
   void on_timer(const ros::TimerEvent&);
   void publish_pending_locked();
+  template <class Msg>
+  void write_bag(const Msg& m);  // to ~bag, if set
 
   ros::NodeHandle pnh_;
   std::mutex mu_;
   std::unique_ptr<hsbc::PreferenceStore> store_;
+  std::unique_ptr<DatasetBagWriter> bag_;
   ros::ServiceServer submit_srv_, pending_srv_, answer_srv_;
   ros::Publisher pending_pub_, answers_pub_, queries_pub_;
   ros::Timer timer_;

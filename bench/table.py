@@ -1,0 +1,285 @@
+#!/usr/bin/python3
+"""The paper's results tables (cart-pole, walker) on this machine, built piece by piece.
+
+Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batch of 10) by method:
+  hsbc-ref      HSBC with the reference code's vote threshold N - E - 1, i.e. gamma = (E + 1) / 10: the setting the
+                paper's tables were made with, so the like-for-like column (spec, "Our decisions" 5)
+  hsbc-matched  HSBC with gamma = E / 10 (one vote stricter: no slack for the true reward)
+  hsbc-<g>      HSBC with gamma g whatever the error, e.g. hsbc-0.3 (the default session's setting)
+  bt            the Bradley-Terry ensemble ("PEBBLE")
+Rounds as the paper (cart-pole 31 at 0 % / 51; walker 81 / 121). Each session writes
+<sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma> or bt), so one session serves every method
+that names the same settings (hsbc-ref at 20 % is hsbc-0.3 at 20 %). Finished sessions are reused and unfinished
+ones continue from their checkpoint (hsbc_session resume=true), so the script can be stopped and run again, or run a
+row at a time:
+
+  bench/table.py --task walker --errors 20 --methods hsbc-ref --seeds 1-5
+  bench/table.py --task cartpole --methods hsbc-ref,hsbc-0.3,bt --seeds 1-10
+  bench/table.py --task walker --report-only         # only rebuild the table from finished sessions
+
+Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
+the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
+error,method,seeds,mean,std,oracle,fraction,pearson,wall_s; error in percent) and <task>_table_seeds.csv (one row
+per session). --exe runs another build's hsbc_session (a frozen build, so that rebuilding this checkout does not
+change what is measured); its config comes from --config-dir (default: this checkout's config/).
+"""
+import argparse
+import concurrent.futures
+import csv
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+import machine_info  # bench/machine_info.py (this script's folder is on sys.path)
+
+ROOT = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
+EXE = os.path.join(ROOT, ".catkin_ws/devel/lib/hsbc_alignment/hsbc_session")
+
+# The paper's numbers (mean over 5 seeds, spec "Published results"); rounds (0 % / with errors) and default seeds.
+TASKS = {
+    "cartpole": {"oracle": 148.6, "rounds": (31, 51), "seeds": "1-10",
+                 "hsbc": (137.8, 137.0, 130.7, 111.3), "bt": (143.3, 101.4, 52.3, 42.8),
+                 "eval": "MPPI 512/25/0.75 on the ensemble mean, 200 steps"},
+    "walker": {"oracle": 473.0, "rounds": (81, 121), "seeds": "1-5",
+               "hsbc": (459.5, 441.4, 447.1, 417.2), "bt": (444.4, 421.2, 401.9, 277.0),
+               "eval": "the spline sampler 48/30/0.75 (3 knots) on the ensemble mean, 500 steps"},
+}
+CSV_HEADER = ["error", "method", "seeds", "mean", "std", "oracle", "fraction", "pearson", "wall_s"]
+SEED_HEADER = ["error", "method", "seed", "return", "oracle", "fraction", "pearson", "wall_s", "threads",
+               "t_rollout", "t_query", "t_train", "t_final_eval", "session"]
+
+
+def seeds_arg(s):
+    out = []
+    for part in s.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out += list(range(int(a), int(b) + 1))
+        else:
+            out.append(int(part))
+    return out
+
+
+def method_settings(method, e):
+    """(method, gamma) of a table method at E false labels per 10; ValueError for an unknown name."""
+    if method == "bt":
+        return "bt", None
+    if method == "hsbc-ref":
+        return "hsbc", (e + 1) / 10.0
+    if method == "hsbc-matched":
+        return "hsbc", e / 10.0
+    if method.startswith("hsbc-"):
+        try:
+            g = float(method[5:])
+        except ValueError:
+            g = -1.0
+        if 0.0 <= g < 1.0:
+            return "hsbc", g
+    raise ValueError("unknown method '%s' (hsbc-ref, hsbc-matched, hsbc-<gamma>, bt)" % method)
+
+
+def label(method):
+    if method == "hsbc-ref":
+        return "HSBC, reference threshold (gamma (E+1)/10)"
+    if method == "hsbc-matched":
+        return "HSBC, gamma E/10"
+    if method == "bt":
+        return "BT (PEBBLE)"
+    return "HSBC, gamma " + method[5:]
+
+
+def session_dir(sessions, task, method, e, seed):
+    kind, gamma = method_settings(method, e)
+    name = "bt" if kind == "bt" else "hsbc_g%g" % gamma
+    return os.path.join(sessions, task, "%s_e%d" % (name, e), "seed%d" % seed)
+
+
+def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra):
+    kind, gamma = method_settings(method, e)
+    rounds = TASKS[task]["rounds"][0 if e == 0 else 1]
+    args = [exe, "--config", os.path.join(config_dir, "session.yaml"), "task=" + task, "method=" + kind,
+            "teacher=flips:%d" % e, "seed=%d" % seed, "rounds=%d" % rounds, "threads=%d" % threads,
+            "output_dir=" + outdir, "resume=true"]
+    if gamma is not None:
+        args.append("gamma=%g" % gamma)
+    return args + list(extra)
+
+
+def stage_times(outdir):
+    """Seconds spent per stage over the rounds (rounds.csv) and in the final evaluation (the rest of the wall)."""
+    t = {"t_rollout": 0.0, "t_query": 0.0, "t_train": 0.0, "t_round": 0.0}
+    try:
+        with open(os.path.join(outdir, "rounds.csv")) as f:
+            for row in csv.DictReader(f):
+                for k in t:
+                    t[k] += float(row[k] or 0)
+    except (OSError, ValueError, KeyError):
+        return None
+    return t
+
+
+def commit(path):
+    try:
+        c = subprocess.check_output(["git", "-C", path, "rev-parse", "--short", "HEAD"], text=True,
+                                    stderr=subprocess.DEVNULL).strip()
+        dirty = subprocess.check_output(["git", "-C", path, "status", "--porcelain", "--untracked-files=no"],
+                                        text=True).strip()
+        return c + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def fmt(x, spec="%.1f"):
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else spec % x
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", default="cartpole", choices=sorted(TASKS))
+    ap.add_argument("--errors", default="0,10,20,30", help="error rates in %% (multiples of 10)")
+    ap.add_argument("--methods", default="hsbc-ref,hsbc-0.3,bt")
+    ap.add_argument("--seeds", type=seeds_arg, default=None, help="e.g. 1-5 or 1,3 (default: cart-pole 1-10, walker 1-5)")
+    ap.add_argument("--threads", type=int, default=2, help="threads per session")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="sessions run at once (results do not depend on it: a seed gives the same session whatever "
+                         "the threads; wall times do)")
+    ap.add_argument("--exe", default=EXE, help="the hsbc_session to run (default: this checkout's build)")
+    ap.add_argument("--config-dir", default=os.path.join(ROOT, "config"),
+                    help="session.yaml and tasks/ of the sessions (default: this checkout's)")
+    ap.add_argument("--out", default=None, help="the table file (default bench/results/<task>_table.md)")
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--sessions", default=os.path.join(ROOT, "bench/out"),
+                    help="where sessions are kept (and reused), under <task>/")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a session override for every session, e.g. --set hsbc.mu=1.0 (use another --sessions)")
+    a = ap.parse_args()
+    spec = TASKS[a.task]
+    seeds = a.seeds if a.seeds is not None else seeds_arg(spec["seeds"])
+    out = a.out or os.path.join(ROOT, "bench/results/%s_table.md" % a.task)
+    try:
+        errors = [int(x) // 10 for x in a.errors.split(",")]
+        if any(e < 0 or e > 9 for e in errors):
+            raise ValueError
+    except ValueError:
+        sys.exit("table: --errors takes percentages 0..90 in steps of 10, e.g. 0,10,20,30 (got '%s')" % a.errors)
+    methods = a.methods.split(",")
+    for m in methods:
+        try:
+            method_settings(m, 0)
+        except ValueError as err:
+            sys.exit("table: %s" % err)
+    if a.jobs < 1:
+        sys.exit("table: --jobs must be >= 1")
+    if not a.report_only and not os.access(a.exe, os.X_OK):
+        sys.exit("table: %s not built; run scripts/setup.sh first (or name a build with --exe)" % a.exe)
+
+    todo = [(m, e, s, session_dir(a.sessions, a.task, m, e, s)) for e in errors for m in methods for s in seeds]
+    env = dict(os.environ, HSBC_CONFIG_DIR=a.config_dir)
+
+    def run(item):
+        m, e, s, outdir = item
+        print("running %s: %s, error %d%%, seed %d ..." % (a.task, label(m), 10 * e, s), flush=True)
+        t0 = time.time()
+        os.makedirs(outdir, exist_ok=True)
+        with open(os.path.join(outdir, "session.log"), "a") as log:
+            rc = subprocess.call(session_args(a.exe, a.config_dir, a.task, m, e, s, outdir, a.threads, a.set),
+                                 stdout=log, stderr=subprocess.STDOUT, env=env)
+        print("  %s error %d%% seed %d: %s in %.0f s" % (label(m), 10 * e, s, "done" if rc == 0 else
+                                                       "FAILED (rc %d)" % rc, time.time() - t0), flush=True)
+        return rc, outdir
+
+    if not a.report_only:
+        pending, seen = [], set()
+        for item in todo:
+            if not os.path.exists(os.path.join(item[3], "summary.json")) and item[3] not in seen:
+                seen.add(item[3])
+                pending.append(item)
+        with concurrent.futures.ThreadPoolExecutor(max_workers=a.jobs) as ex:
+            for rc, outdir in ex.map(run, pending):
+                if rc != 0:
+                    sys.exit("table: session failed (rc %d), see %s/session.log" % (rc, outdir))
+
+    results = {}
+    seed_rows = []
+    for m, e, s, outdir in todo:
+        path = os.path.join(outdir, "summary.json")
+        if not os.path.exists(path):
+            continue
+        with open(path) as f:
+            r = json.load(f)
+        st = stage_times(outdir) or {}
+        r["_stages"] = st
+        r["_seed"] = s
+        results.setdefault((m, e), []).append(r)
+        final_eval = r["wall_seconds"] - st["t_round"] if st else None
+        seed_rows.append([10 * e, m, s, r["learned_return"], r["oracle_return"], r["fraction_of_oracle"], r["pearson"],
+                          r["wall_seconds"], r.get("threads", ""), st.get("t_rollout"), st.get("t_query"),
+                          st.get("t_train"), final_eval, os.path.relpath(outdir, a.sessions)])
+
+    cmd = "bench/table.py --task %s --errors %s --methods %s --seeds %s%s" % (
+        a.task, a.errors, a.methods, ",".join(map(str, seeds)), "".join(" --set " + x for x in a.set))
+    lines = ["# %s table (the paper's protocol) on this machine" % a.task.capitalize(), "",
+             "report from commit %s, %s; sessions run by %s; %s, %s" % (
+                 commit(ROOT), time.strftime("%Y-%m-%d", time.gmtime()), a.exe, machine_info.cpu(), platform.platform()),
+             "",
+             "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); %d rounds at 0 %%, %d otherwise; final "
+             "evaluation: %s, ground-truth return; oracle: the same planner on the ground truth. Command: `%s`. "
+             "Wall time per session with the threads it used (sessions run two at a time on 2 cores take about twice "
+             "as long); stages: MPPI rollouts / training / final evaluation (learned + oracle), means over seeds." % (
+                 spec["rounds"][0], spec["rounds"][1], spec["eval"], cmd), "",
+             "| error | method | seeds | return (mean ± std) | per seed | oracle | fraction of oracle | paper | pearson "
+             "| wall per session (threads) | rollouts / train / final eval |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    csv_rows = []
+    for e in errors:
+        for m in methods:
+            rs = sorted(results.get((m, e), []), key=lambda r: r["_seed"])
+            if not rs:
+                continue
+            ret = [r["learned_return"] for r in rs]
+            orc = [r["oracle_return"] for r in rs]
+            wall = [r["wall_seconds"] for r in rs]
+            thr = sorted(set(r.get("threads", 0) for r in rs))
+            pear = [r["pearson"] for r in rs if r["pearson"] is not None]
+            mean = statistics.mean(ret)
+            std = statistics.stdev(ret) if len(ret) > 1 else 0.0
+            om = statistics.mean(orc)
+            st = [r["_stages"] for r in rs if r["_stages"]]
+            stages = "-"
+            if st:
+                ev = statistics.mean(r["wall_seconds"] - r["_stages"]["t_round"] for r in rs if r["_stages"])
+                stages = "%.0f / %.0f / %.0f s" % (statistics.mean(x["t_rollout"] for x in st),
+                                                   statistics.mean(x["t_train"] for x in st), ev)
+            kind = "bt" if m == "bt" else "hsbc"
+            paper = spec[kind][e] if e < 4 and m in ("hsbc-ref", "bt") else None
+            paper_s = "%.1f (%.2f)" % (paper, paper / spec["oracle"]) if paper else "-"
+            pm = statistics.mean(pear) if pear else None
+            lines.append("| %d %% | %s | %d | %.1f ± %.1f | %s | %.1f | %.3f | %s | %s | %.0f s (%s) | %s |" % (
+                10 * e, label(m), len(rs), mean, std, " ".join("%.0f" % x for x in ret), om, mean / om, paper_s,
+                fmt(pm, "%.2f"), statistics.mean(wall), "/".join(map(str, thr)), stages))
+            csv_rows.append([10 * e, m, len(rs), "%.3f" % mean, "%.3f" % std, "%.3f" % om, "%.4f" % (mean / om),
+                             "" if pm is None else "%.4f" % pm, "%.1f" % statistics.mean(wall)])
+    text = "\n".join(lines) + "\n"
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    with open(out, "w") as f:
+        f.write(text)
+    base = out[:-3] if out.endswith(".md") else out
+    with open(base + ".csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_HEADER)
+        w.writerows(csv_rows)
+    with open(base + "_seeds.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(SEED_HEADER)
+        w.writerows([["" if v is None else ("%.4f" % v if isinstance(v, float) else v) for v in row] for row in seed_rows])
+    print(text)
+    print("wrote %s, %s.csv, %s_seeds.csv" % (out, base, base))
+
+
+if __name__ == "__main__":
+    main()
