@@ -9,7 +9,8 @@ Shows the oldest pending query (once its clip is rendered, when a clip renderer 
     e  about equal                            s  can't tell (skip: another query is asked instead)
     q  quit
 and answers through the preference server's ~answer service, which records it, marked with --name, before it
-acknowledges. Any other input is refused and the query asked again. Waits, and goes on, when the server restarts.
+acknowledges. Any other input is refused and the query asked again. Waits, and goes on, when the server restarts;
+ends when the session does (the learner's status says done or failed).
 Several people may answer one session at once; a query someone else answered first is refused with the server's
 message and the next one is shown.
 """
@@ -21,7 +22,7 @@ import subprocess
 import sys
 
 import rospy
-from hsbc_alignment.msg import Answer
+from hsbc_alignment.msg import Answer, LearningStatus
 from hsbc_alignment.srv import AnswerQuery, ListPending
 
 KEYS = {"1": Answer.FIRST, "2": Answer.SECOND, "e": Answer.EQUAL, "s": Answer.SKIP}
@@ -64,6 +65,9 @@ class Labeller:
         self.input = LineReader()
         self.quit = False
         self.skipped = set()  # queries this person could not tell: not shown again
+        self.ended = None  # "done" or "failed" once the session's status says so
+        if args.session_status:
+            rospy.Subscriber(args.session_status, LearningStatus, self.on_status)
         self.clips = args.clips
         if self.clips is None and not args.no_clips:
             self.clips = rospy.get_param("/clip_renderer/clip_dir", None)
@@ -76,11 +80,16 @@ class Labeller:
             if not self.viewer:
                 say("label_queries: --open: no viewer found (xdg-open, eog, feh, display, ffplay)")
 
+    def on_status(self, m):
+        if m.state in ("done", "failed"):
+            self.ended = m.state
+
     def call(self, name, srv_type, *req):
-        """Calls a server service, waiting (and saying so once) while the server is away."""
+        """Calls a server service, waiting (and saying so once) while the server is away; None once the session
+        has ended."""
         full = self.server + "/" + name
         waiting = False
-        while not rospy.is_shutdown():
+        while not rospy.is_shutdown() and not self.ended:
             try:
                 rospy.wait_for_service(full, timeout=1.0)
                 return rospy.ServiceProxy(full, srv_type)(*req)
@@ -101,7 +110,7 @@ class Labeller:
 
     def next_query(self):
         said_wait = False
-        while not rospy.is_shutdown():
+        while not rospy.is_shutdown() and not self.ended:
             # without clips the segments say which rollout and steps a query shows
             res = self.call("pending", ListPending, not self.clips)
             if res is None:
@@ -127,7 +136,8 @@ class Labeller:
         while not rospy.is_shutdown():
             q, pending = self.next_query()
             if q is None:
-                say("label_queries: %d answered" % self.answered)
+                say("label_queries: %s%d answered" % ("the session has ended (%s); " % self.ended if self.ended else "",
+                                                     self.answered))
                 return 0
             clip = self.clip_of(q.id)
             say("")
@@ -144,7 +154,13 @@ class Labeller:
             while not rospy.is_shutdown():
                 sys.stdout.write(PROMPT)
                 sys.stdout.flush()
-                line = self.input.poll(None)
+                line = self.input.poll(0.2)
+                while line is None and not self.ended:
+                    line = self.input.poll(0.2)
+                if line is None:
+                    say("")
+                    say("label_queries: the session has ended (%s); %d answered" % (self.ended, self.answered))
+                    return 0
                 if line == "":  # end of input
                     say("")
                     say("label_queries: end of input; %d answered" % self.answered)
@@ -181,6 +197,8 @@ def main():
     ap.add_argument("--no-clips", action="store_true", help="do not wait for clips")
     ap.add_argument("--open", action="store_true", help="open each clip with a viewer when a display is there")
     ap.add_argument("--max", type=int, default=0, help="stop after this many answers (0: never)")
+    ap.add_argument("--session-status", default="/learner/status",
+                    help="the learner's status topic: the script ends when it says done or failed ('': never)")
     args = ap.parse_args(rospy.myargv()[1:])
     if not args.name.strip():
         ap.error("--name must not be empty (it is kept with every answer)")

@@ -49,6 +49,7 @@ std::vector<hsbc::Trajectory> ActionRolloutProvider::plan(const std::vector<hsbc
       any_connected = any_connected || connected;
       if (p.job >= 0) {
         const State st = p.client->getState();
+        if (st.isDone() && st != State::LOST && !*p.finished) continue;  // its done callback has not run yet
         if (st == State::SUCCEEDED) {
           const auto res = p.client->getResult();
           const hsbc::RolloutRequest& req = requests[static_cast<size_t>(p.job)];
@@ -80,7 +81,9 @@ std::vector<hsbc::Trajectory> ActionRolloutProvider::plan(const std::vector<hsbc
       if (p.job >= 0 || !p.client->isServerConnected()) continue;
       p.job = todo.front();
       todo.pop_front();
-      p.client->sendGoal(to_goal(requests[static_cast<size_t>(p.job)], fingerprint_));
+      *p.finished = false;
+      p.client->sendGoal(to_goal(requests[static_cast<size_t>(p.job)], fingerprint_),
+                         [f = p.finished](const State&, const hsbc_alignment::PlanTrajectoryResultConstPtr&) { *f = true; });
     }
     if (!any_connected && (ros::WallTime::now() - last_connected).toSec() > wait_) {
       std::string names;

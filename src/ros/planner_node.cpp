@@ -1,5 +1,7 @@
 #include "hsbc_alignment/ros/planner_node.hpp"
 
+#include <algorithm>
+
 #include <geometry_msgs/TransformStamped.h>
 
 #include <sstream>
@@ -100,11 +102,14 @@ void PlannerNode::execute(const hsbc_alignment::PlanTrajectoryGoalConstPtr& goal
   }
   hsbc_alignment::PlanTrajectoryFeedback fb;
   fb.length = req.length;
-  ros::WallTime last_fb, last_viz;
+  const ros::WallTime started = ros::WallTime::now();
+  ros::WallTime last_fb = started, last_viz;
   req.progress = [&](int done, const mjData& d) {
     const ros::WallTime now = ros::WallTime::now();
-    // not for the last step: the result says it, and a feedback arriving after the result confuses clients
-    if (done < req.length && (now - last_fb).toSec() >= 0.1) {
+    // at most 10 Hz, and none within ~0.1 s of the end: the result says it, and a feedback that arrives after the
+    // result (another topic: the order is not kept) makes the client report a goal it is "not tracking"
+    const double left = (now - started).toSec() / std::max(done, 1) * (req.length - done);
+    if (done < req.length && (now - last_fb).toSec() >= 0.1 && left >= 0.1) {
       fb.steps_done = done;
       server_->publishFeedback(fb);
       last_fb = now;

@@ -65,8 +65,8 @@ TEST_F(Fixture, GoalsGiveTheInProcessPlannersTrajectories) {
     EXPECT_EQ(client->getResult()->trajectory.task_fingerprint, fp);
     expect_same_steps(hsbc_ros::from_msg(client->getResult()->trajectory), local->rollout(r));
     ros::WallDuration(0.05).sleep();  // feedback travels on its own topic
-    EXPECT_GT(feedback, 0);
-    EXPECT_GT(last_done, 0);
+    // a short rollout may send none (none within ~0.1 s of its end); a long one's progress: CancelReturnsTheStepsDone
+    if (feedback > 0) EXPECT_GT(last_done, 0);
     EXPECT_LT(last_done, r.length) << "the last step is reported by the result, not by feedback";
   }
 }

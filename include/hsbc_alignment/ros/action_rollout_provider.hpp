@@ -5,6 +5,9 @@
 // trajectory on any planner of the task, so re-planning elsewhere changes nothing). Runs in the caller's thread
 // (the learner's session thread, never a callback); the clients spin their own queues.
 #include <actionlib/client/simple_action_client.h>
+
+#include <atomic>
+#include <memory>
 #include <ros/ros.h>
 
 #include <memory>
@@ -37,6 +40,9 @@ class ActionRolloutProvider : public hsbc::RolloutProvider {
     std::unique_ptr<Client> client;
     int job = -1;     // request index in flight, -1: idle
     int served = 0;
+    // set by the goal's done callback: the client is through with the goal's last transition, so the next goal may
+    // be sent (sending it before would make the client's thread report the old goal as "not tracking")
+    std::shared_ptr<std::atomic<bool>> finished = std::make_shared<std::atomic<bool>>(false);
   };
   std::vector<std::string> names_;
   std::vector<Planner> planners_;
