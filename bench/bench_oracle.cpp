@@ -5,15 +5,22 @@
 // LIST: comma-separated planners, each `ref` (the task's eval_mppi) or `METHOD:K:H[:KNOTS[:SIGMA[:LAMBDA]]]` with
 // METHOD mppi or spline (e.g. `ref,spline:32:30:3,mppi:32:30`); the first row is the reference of the fractions.
 // samples= / horizon= change `ref` (the default list is `ref`).
+// ensemble=FILE (a session's ensemble.txt): the planners plan on that learned reward instead, and the returns are
+// the ground truth's, as a session's evaluation scores them; session_seed=S starts from session S's evaluation start
+// state (the same rollout as its final evaluation for `ref`), e.g. to see whether a stronger planner gets more from
+// a learned reward.
 #include <chrono>
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <sstream>
 
 #include "bench_common.hpp"
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/evaluation.hpp"
 #include "hsbc_alignment/core/mppi.hpp"
+#include "hsbc_alignment/core/session.hpp"
 
 namespace {
 std::vector<std::string> split(const std::string& s, char sep) {
@@ -51,10 +58,11 @@ std::string describe(const hsbc::MppiSettings& m) {
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", "walker"}, {"steps", ""}, {"samples", ""}, {"horizon", ""},
-                                       {"planners", "ref"}, {"threads", "2"}, {"seed", "1"}, {"out", ""}};
+                                       {"planners", "ref"}, {"threads", "2"}, {"seed", "1"}, {"out", ""},
+                                       {"ensemble", ""}, {"session_seed", ""}};
   if (!hsbc_bench::parse_args(argc, argv, a,
                               "hsbc_bench_oracle [task=NAME] [steps=N] [planners=ref,spline:K:H:KNOTS,...] [samples=K] "
-                              "[horizon=H] [threads=N] [seed=S] [out=FILE]"))
+                              "[horizon=H] [threads=N] [seed=S] [ensemble=FILE [session_seed=S]] [out=FILE]"))
     return 2;
   try {
     const auto spec = hsbc::load_task_file(hsbc::resolve_task(a["task"], hsbc::default_config_dir()));
@@ -66,7 +74,22 @@ int main(int argc, char** argv) {
     for (const auto& item : split(a["planners"], ',')) planners.push_back(parse_planner(item, ref));
     if (planners.empty()) throw std::invalid_argument("planners: none given");
     const int length = a["steps"].empty() ? spec.eval_length : std::stoi(a["steps"]);
-    const uint64_t seed = std::stoull(a["seed"]);
+    std::unique_ptr<hsbc::RewardEnsemble> ens;
+    if (!a["ensemble"].empty()) {
+      std::ifstream is(a["ensemble"]);
+      if (!is) throw std::runtime_error("ensemble: cannot open '" + a["ensemble"] + "'");
+      ens = std::make_unique<hsbc::RewardEnsemble>(hsbc::RewardEnsemble::load(is));
+      if (ens->input_dim() != task->feature_dim())
+        throw std::invalid_argument("ensemble: '" + a["ensemble"] + "' takes " + std::to_string(ens->input_dim()) +
+                                    " features, task " + spec.name + " has " + std::to_string(task->feature_dim()));
+    }
+    uint64_t seed = std::stoull(a["seed"]);
+    if (!a["session_seed"].empty()) {  // the start state of that session's evaluation rollout
+      hsbc::EvalSettings es;
+      es.length = length;
+      es.mppi = ref;
+      seed = hsbc::evaluation_requests(nullptr, es, hsbc::Session::eval_seed(std::stoull(a["session_seed"])))[0].seed;
+    }
     hsbc::MppiPlanner planner(task, std::stoi(a["threads"]));
 
     hsbc::RolloutRequest rnd;
@@ -103,11 +126,16 @@ int main(int argc, char** argv) {
        << "commit " << hsbc_bench::commit() << ", " << hsbc_bench::today() << ", " << hsbc_bench::machine() << "\n\n"
        << "command: `hsbc_bench_oracle task=" << spec.name << " steps=" << length << " planners=" << a["planners"]
        << (a["samples"].empty() ? "" : " samples=" + a["samples"]) << (a["horizon"].empty() ? "" : " horizon=" + a["horizon"])
-       << " threads=" << a["threads"] << " seed=" << a["seed"] << "`\n\n"
-       << "Every planner plans on the ground-truth reward from the same start state (seed " << seed
+       << " threads=" << a["threads"] << " seed=" << a["seed"]
+       << (ens ? " ensemble=" + a["ensemble"] : "") << (a["session_seed"].empty() ? "" : " session_seed=" + a["session_seed"])
+       << "`\n\n"
+       << "Every planner plans on " << (ens ? "the learned reward of " + a["ensemble"] + " (returns: ground truth)"
+                                            : std::string("the ground-truth reward"))
+       << " from the same start state (seed " << seed
        << "); mj_steps per control step are those of its sample rollouts; random-policy return " << random_return
        << ".\n\n"
-       << "| planner | mj_steps per control step | of the first row's | steps | oracle return | of the first row's | "
+       << "| planner | mj_steps per control step | of the first row's | steps | "
+       << (ens ? "return (ground truth)" : "oracle return") << " | of the first row's | "
           "what it did | wall |\n|---|---|---|---|---|---|---|---|\n";
     double first_return = 0, first_steps = 0;
     for (size_t i = 0; i < planners.size(); ++i) {
@@ -115,6 +143,7 @@ int main(int argc, char** argv) {
       req.mppi = planners[i];
       req.length = length;
       req.seed = seed;
+      req.ensemble = ens.get();
       planner.reset_counters();
       const auto t0 = std::chrono::steady_clock::now();
       const hsbc::Trajectory t = planner.rollout(req);

@@ -20,7 +20,7 @@ row at a time:
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
 the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
 error,method,seeds,mean,std,oracle,fraction,pearson,wall_s; error in percent) and <task>_table_seeds.csv (one row
-per session). --exe runs another build's hsbc_session (a frozen build, so that rebuilding this checkout does not
+per session), drawn as <task>_table.png. --exe runs another build's hsbc_session (a frozen build, so that rebuilding this checkout does not
 change what is measured); its config comes from --config-dir (default: this checkout's config/).
 """
 import argparse
@@ -279,6 +279,11 @@ def main():
         w.writerows([["" if v is None else ("%.4f" % v if isinstance(v, float) else v) for v in row] for row in seed_rows])
     print(text)
     print("wrote %s, %s.csv, %s_seeds.csv" % (out, base, base))
+    if csv_rows:  # the table as fraction-of-oracle bars
+        rc = subprocess.call(["/usr/bin/python3", os.path.join(ROOT, "scripts/plot_session.py"), "--table", base + ".csv",
+                              "-o", base + ".png"])
+        if rc != 0:
+            print("table: no %s.png (plot_session.py failed)" % base)
 
 
 if __name__ == "__main__":

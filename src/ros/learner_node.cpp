@@ -358,9 +358,10 @@ int LearnerNode::run() {
       publish_round(r);
       std::string msg;
       if (!cfg_.output_dir.empty() && !write_ensemble(&msg)) ROS_WARN("learner: %s", msg.c_str());
-      ROS_INFO("learner: round %d/%d: %d answered (%d skipped), survivors %d/%d, agreement %.3f, train %.2fs, round %.2fs",
+      ROS_INFO("learner: round %d/%d: %d answered (%d skipped), survivors %d/%d, agreement %.3f, train %.2fs, round "
+               "%.2fs, session eta %.0fs",
                r.round + 1, cfg_.rounds, r.answered, r.skipped, r.survivors, cfg_.members, r.label_agreement, r.t_train,
-               r.t_round);
+               r.t_round, r.eta_seconds);
       set_state("asking");
     }
     if (!ros::ok()) return 0;

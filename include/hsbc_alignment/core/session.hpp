@@ -134,6 +134,8 @@ class Session {
   /// The seed of the session's own teacher: an outside teacher seeded so answers the same as run_round's.
   static uint64_t teacher_seed(const SessionConfig& c) { return teacher_seed(c.seed); }
   static uint64_t teacher_seed(uint64_t session_seed);
+  /// The seed of a session's evaluations (learned and oracle: the same start states), for evaluation_requests().
+  static uint64_t eval_seed(uint64_t session_seed) { return mix_seed(session_seed, 0x4556); }
   /// Creates a directory and its parents (std::runtime_error naming it when that fails).
   static void make_output_dir(const std::string& path);
   static std::string csv_header();
@@ -158,7 +160,7 @@ class Session {
   static std::string labels_csv_header();
   static std::string labels_csv_row(const LabeledQuery& l);
   EvalSettings eval_settings() const;
-  uint64_t eval_seed() const { return mix_seed(cfg_.seed, 0x4556); }  // learned and oracle: the same start states
+  uint64_t eval_seed() const { return eval_seed(cfg_.seed); }
   SessionConfig cfg_;
   std::shared_ptr<const Task> task_;
   std::shared_ptr<ThreadPool> pool_;
