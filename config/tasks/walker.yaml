@@ -16,12 +16,12 @@ train_length: 150
 eval_length: 500
 segment_length: 50
 # Planners: the spline sampler (see MppiSettings) plans this walker with 1/16 (training) and 1/21 (evaluation) of the
-# reference MPPI's mj_steps: on the ground truth over 500 steps it gets 0.98 of the reference's return (471.2 against
-# 479.5, bench/results/oracle_walker.md), where the reference's evaluation takes an hour on 2 cores.
+# reference MPPI's mj_steps. The evaluation's 5 knots over 30 steps get 0.99 of the reference's return on the ground
+# truth over 500 steps (475.6 against 479.5) and more out of a learned reward than 3 knots (bench/results/oracle_walker.md).
 # The spec's reference: train {samples: 512, horizon: 25, sigma: 1.0}, eval {samples: 1024, horizon: 30, sigma: 0.75},
 # method mppi.
 train_mppi: {method: spline, knots: 3, samples: 32, horizon: 25, sigma: 1.0, lambda: 0.01}
-eval_mppi: {method: spline, knots: 3, samples: 48, horizon: 30, sigma: 0.75, lambda: 0.01}
+eval_mppi: {method: spline, knots: 5, samples: 48, horizon: 30, sigma: 0.75, lambda: 0.01}
 beta: 5
 bt_temperature: 3
 eta: 0.75

@@ -261,8 +261,13 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task) {
   return s;
 }
 
-void check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now) {
-  std::string diff;
+bool is_evaluation_setting(const std::string& key) {
+  return key.rfind("task.eval_mppi.", 0) == 0 || key == "task.eval_length" || key == "eval_rollouts" ||
+         key == "eval_oracle";
+}
+
+std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now) {
+  std::string diff, eval_diff;
   auto find = [](const Settings& s, const std::string& k) -> const std::string* {
     for (const auto& kv : s)
       if (kv.first == k) return &kv.second;
@@ -272,6 +277,8 @@ void check_compatible(const SessionCheckpoint& c, const Settings& now, const std
     const std::string* was = find(c.settings, kv.first);
     if (!was)
       diff += "; " + kv.first + ": not in the checkpoint, " + kv.second + " now";
+    else if (*was != kv.second && is_evaluation_setting(kv.first))
+      eval_diff += "; " + kv.first + ": " + *was + " -> " + kv.second;
     else if (*was != kv.second)
       diff += "; " + kv.first + ": " + *was + " in the checkpoint, " + kv.second + " now";
   }
@@ -279,6 +286,7 @@ void check_compatible(const SessionCheckpoint& c, const Settings& now, const std
     if (!find(now, kv.first)) diff += "; " + kv.first + ": " + kv.second + " in the checkpoint, unknown now";
   if (!diff.empty()) refuse("a checkpoint of other settings (" + diff.substr(2) + ")");
   if (c.build != build_now) refuse("a checkpoint of another build (" + c.build + "; this build: " + build_now + ")");
+  return eval_diff.empty() ? eval_diff : eval_diff.substr(2);
 }
 
 std::string encode_checkpoint(const SessionCheckpoint& c) {
@@ -441,9 +449,14 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   quiet.output_dir.clear();
   auto s = std::make_unique<Session>(quiet);
   const SessionCheckpoint c = read_checkpoint_file(path);
+  std::string eval_changed;
   try {
-    check_compatible(c, checkpoint_settings(s->cfg_, *s->task_), checkpoint_build());
+    eval_changed = check_compatible(c, checkpoint_settings(s->cfg_, *s->task_), checkpoint_build());
     s->restore(c);
+    if (!eval_changed.empty()) {  // the oracle's evaluation of the old settings is no longer this session's
+      s->have_oracle_ = false;
+      s->oracle_ = EvalResult();
+    }
   } catch (const CheckpointError& e) {
     throw CheckpointError("checkpoint '" + path + "' refused: " + e.what());
   }
@@ -467,7 +480,8 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   rewrite("labels.csv", labels, s->labels_csv_);
   if (note)
     *note = "resumed from '" + path + "' after round " + std::to_string(c.round) + " (" + std::to_string(c.labels.size()) +
-            " labels)";
+            " labels)" + (eval_changed.empty() ? "" : "; evaluation settings changed (" + eval_changed +
+                                                         "): evaluations from now on use the new ones");
   return s;
 }
 

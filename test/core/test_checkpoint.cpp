@@ -195,6 +195,43 @@ TEST(Checkpoint, OtherSettingsVersionsAndBuildsAreRefusedWithTheReason) {
   EXPECT_EQ(decode_checkpoint(prev.data(), prev.size()).round, 1);
 }
 
+// The evaluation never feeds back into learning, so a session resumed with other evaluation settings goes on as
+// before and is evaluated with the new ones: a finished session resumed with another evaluation planner and length
+// ends exactly as a session run with those from the start (ensemble, rounds, summary).
+TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
+  const std::vector<std::string> eval_b{"rounds=3", "task_overrides.eval_mppi.samples=32",
+                                        "task_overrides.eval_mppi.method=spline", "task_overrides.eval_length=40"};
+  const SessionConfig a = small(tmpdir("eval_a"), {"rounds=3"});
+  {
+    Session s(a);
+    s.run();
+  }
+  SessionConfig b = small(a.output_dir, eval_b);
+  std::string note;
+  SessionSummary resumed;
+  std::vector<float> resumed_params;
+  {
+    auto s = Session::resume(b, &note);
+    EXPECT_EQ(s->rounds_done(), 3);
+    EXPECT_NE(note.find("evaluation settings changed (task.eval_length: 30 -> 40"), std::string::npos) << note;
+    EXPECT_NE(note.find("task.eval_mppi.method: mppi -> spline"), std::string::npos) << note;
+    resumed = s->finish();
+    resumed_params = params(*s);
+  }
+  const SessionConfig fresh = small(tmpdir("eval_b"), eval_b);
+  Session f(fresh);
+  const SessionSummary direct = f.run();
+  EXPECT_TRUE(same_bits(resumed_params, params(f)));
+  EXPECT_EQ(resumed.learned_return, direct.learned_return);
+  EXPECT_EQ(resumed.oracle_return, direct.oracle_return) << "the oracle evaluated again, with the new settings";
+  EXPECT_EQ(resumed.pearson, direct.pearson);
+  EXPECT_EQ(untimed_summary(slurp(b.output_dir + "/summary.json")), untimed_summary(slurp(fresh.output_dir + "/summary.json")));
+  EXPECT_EQ(untimed_rounds(b.output_dir), untimed_rounds(fresh.output_dir));
+  // a setting of the learning is still refused
+  expect_refused(small(a.output_dir, {"rounds=3", "task_overrides.eval_length=40", "hsbc.kappa=4"}),
+                 "hsbc.kappa: 3 in the checkpoint, 4 now", "another kappa beside another evaluation");
+}
+
 TEST(Checkpoint, EveryTruncationIsRefused) {
   // a real checkpoint after one small round (every byte length below it decoded), then on disk at a stride
   const SessionConfig c = small(tmpdir("trunc"), {"rounds=2", "members=2", "buffer_size=3", "batch_size=3"});

@@ -63,8 +63,13 @@ std::string checkpoint_build();
 /// (results never depend on it) and output_dir; the task's as its fingerprint (compiled model, frame skip, start
 /// states, features, true reward) plus its episode, planner and learner settings (the camera is left out).
 Settings checkpoint_settings(const SessionConfig& c, const Task& task);
-/// Throws CheckpointError naming every setting that differs (and the build, if it differs).
-void check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now);
+/// The settings of the evaluation alone (task.eval_mppi.*, task.eval_length, eval_rollouts, eval_oracle): the
+/// evaluation never feeds back into learning, so they may differ on resume (a finished session resumed with other
+/// ones is evaluated again with them).
+bool is_evaluation_setting(const std::string& key);
+/// Throws CheckpointError naming every setting that differs (and the build, if it differs), evaluation settings
+/// aside; returns the evaluation settings that differ ("key: was -> now; ..."), empty when none does.
+std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now);
 
 std::string encode_checkpoint(const SessionCheckpoint& c);
 /// Throws CheckpointError for anything but a complete, intact checkpoint of this format version.
