@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds, then runs the quick benchmarks: MPPI (cartpole, walker), training, oracle planners (cartpole, walker,
-# humanoid with reduced sample counts). Results in bench/results/. The cartpole table: bench/cartpole_table.py.
+# humanoid with reduced sample counts). Results in bench/results/. The results tables: bench/table.py --task cartpole (or walker).
 set -euo pipefail
 ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$ROOT/scripts/setup.sh"
