@@ -47,7 +47,7 @@ TASKS = {
                  "eval": "MPPI 512/25/0.75 on the ensemble mean, 200 steps"},
     "walker": {"oracle": 473.0, "rounds": (81, 121), "seeds": "1-5",
                "hsbc": (459.5, 441.4, 447.1, 417.2), "bt": (444.4, 421.2, 401.9, 277.0),
-               "eval": "the spline sampler 48/30/0.75 (3 knots) on the ensemble mean, 500 steps"},
+               "eval": "the spline sampler 48/30/0.75 (5 knots) on the ensemble mean, 500 steps"},
 }
 CSV_HEADER = ["error", "method", "seeds", "mean", "std", "oracle", "fraction", "pearson", "wall_s"]
 SEED_HEADER = ["error", "method", "seed", "return", "oracle", "fraction", "pearson", "wall_s", "threads",
@@ -153,6 +153,7 @@ def main():
                     help="session.yaml and tasks/ of the sessions (default: this checkout's)")
     ap.add_argument("--out", default=None, help="the table file (default bench/results/<task>_table.md)")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--note", default="", help="a paragraph for the table file, e.g. which builds ran which sessions")
     ap.add_argument("--sessions", default=os.path.join(ROOT, "bench/out"),
                     help="where sessions are kept (and reused), under <task>/")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -232,6 +233,7 @@ def main():
              "Wall time per session with the threads it used (sessions run two at a time on 2 cores take about twice "
              "as long); stages: MPPI rollouts / training / final evaluation (learned + oracle), means over seeds." % (
                  spec["rounds"][0], spec["rounds"][1], spec["eval"], cmd), "",
+             ] + ([a.note, ""] if a.note else []) + [
              "| error | method | seeds | return (mean ± std) | per seed | oracle | fraction of oracle | paper | pearson "
              "| wall per session (threads) | rollouts / train / final eval |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
