@@ -29,9 +29,17 @@ DatasetBagWriter::DatasetBagWriter(const std::string& bag_path, const std::strin
   }
 }
 
+void DatasetBagWriter::close() {
+  try {
+    if (bag_->isOpen()) bag_->close();
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error("bag '" + path_ + "': " + e.what());
+  }
+}
+
 DatasetBagWriter::~DatasetBagWriter() {
   try {
-    bag_->close();
+    if (bag_->isOpen()) bag_->close();
   } catch (const rosbag::BagException&) {  // nothing more to do in a destructor; the records written stay
   }
 }
@@ -70,7 +78,9 @@ void DatasetBagWriter::write(const hsbc::DatasetContents& d) {
 }
 
 void write_dataset_bag(const hsbc::DatasetContents& d, const std::string& bag_path, const std::string& ns) {
-  DatasetBagWriter(bag_path, ns).write(d);
+  DatasetBagWriter w(bag_path, ns);
+  w.write(d);
+  w.close();
 }
 
 hsbc::DatasetContents read_dataset_bag(const std::string& bag_path) {

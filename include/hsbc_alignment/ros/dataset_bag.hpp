@@ -31,6 +31,8 @@ class DatasetBagWriter {
   void write(const hsbc::DatasetContents& d);
   void write(const hsbc_alignment::Query& q);   // stamped with q.posted
   void write(const hsbc_alignment::Answer& a);  // stamped with a.stamp
+  /// Writes the index and closes the file (throws naming it on failure); the destructor does it otherwise.
+  void close();
   const std::string& path() const { return path_; }
 
  private:
