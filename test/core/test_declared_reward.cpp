@@ -9,6 +9,7 @@
 #include <map>
 #include <thread>
 
+#include "task_testing.hpp"
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/rng.hpp"
 #include "hsbc_alignment/core/task.hpp"
@@ -37,15 +38,6 @@ void random_state(const Task& t, mjData* d, Rng& rng, double qspread, double vsp
   mj_forward(m, d);
 }
 
-std::string refused(const TaskSpec& s) {
-  try {
-    Task t(s);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "task accepted";
-  return "";
-}
 
 TaskSpec reacher_with(const std::string& expression) {
   TaskSpec s = spec("reacher");
@@ -169,17 +161,17 @@ TEST(DeclaredReward, ManyThreadsGetTheValuesOfOne) {
 }
 
 TEST(DeclaredReward, ErrorsNameTheQuantityAndWhereItIs) {
-  std::string msg = refused(reacher_with("1 + cos(qpos.elbw)"));
+  std::string msg = hsbc_test::refusal(reacher_with("1 + cos(qpos.elbw)"));
   EXPECT_NE(msg.find("task.true_reward.expression"), std::string::npos) << msg;
   EXPECT_NE(msg.find("qpos.elbw"), std::string::npos) << msg;
   EXPECT_NE(msg.find("no joint named 'elbw'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("position 8"), std::string::npos) << msg;
 
-  msg = refused(reacher_with("2 * (qpos.elbow + 1"));
+  msg = hsbc_test::refusal(reacher_with("2 * (qpos.elbow + 1"));
   EXPECT_NE(msg.find("task.true_reward.expression"), std::string::npos) << msg;
   EXPECT_NE(msg.find("position"), std::string::npos) << msg;
 
-  msg = refused(reacher_with("speed * 2"));
+  msg = hsbc_test::refusal(reacher_with("speed * 2"));
   EXPECT_NE(msg.find("'speed'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unknown name"), std::string::npos) << msg;
   EXPECT_NE(msg.find("position 0"), std::string::npos) << msg;
@@ -193,7 +185,7 @@ TEST(DeclaredReward, ErrorsNameTheQuantityAndWhereItIs) {
            {"sensor.tip_position.3", "values 0..2"},
            {"vel.hand.x", "no body named 'hand'"},
            {"geom.target.x", "no geom named 'target'"}}) {
-    msg = refused(reacher_with("1 + " + c.first));
+    msg = hsbc_test::refusal(reacher_with("1 + " + c.first));
     EXPECT_NE(msg.find(c.first), std::string::npos) << msg;
     EXPECT_NE(msg.find(c.second), std::string::npos) << msg;
     EXPECT_NE(msg.find("position 4"), std::string::npos) << msg;
@@ -201,19 +193,19 @@ TEST(DeclaredReward, ErrorsNameTheQuantityAndWhereItIs) {
 
   TaskSpec s = reacher_with("tip * 2");
   s.true_reward_expression.quantities = {{"tip", "site.fingertip"}};
-  msg = refused(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("task.true_reward.quantities.tip"), std::string::npos) << msg;
 
   s = spec("reacher");
   s.true_reward = "cartpole_swingup";
-  msg = refused(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("not both"), std::string::npos) << msg;
 
   // a multi-coordinate joint needs its coordinate; an acceleration-stage sensor is refused
   TaskSpec h = spec("humanoid");
   h.true_reward.clear();
   h.true_reward_expression.expression = "qpos.root";
-  msg = refused(h);
+  msg = hsbc_test::refusal(h);
   EXPECT_NE(msg.find("has 7 coordinates"), std::string::npos) << msg;
   h.true_reward_expression.expression = "qpos.root.2 + qvel.root.5";
   EXPECT_NO_THROW(Task{h});

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "task_testing.hpp"
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/rollout_provider.hpp"
 #include "hsbc_alignment/core/task.hpp"
@@ -14,15 +15,6 @@ using namespace hsbc;
 namespace {
 TaskSpec spec(const std::string& name) { return load_task_file(std::string(HSBC_TEST_CONFIG_DIR) + "/tasks/" + name + ".yaml"); }
 
-std::string expect_invalid(const TaskSpec& s) {
-  try {
-    Task t(s);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "task accepted";
-  return "";
-}
 
 std::string write_tmp(const std::string& name, const std::string& text) {
   const std::string p = ::testing::TempDir() + name;
@@ -179,35 +171,35 @@ TEST(Task, UnstableSimulationIsReportedNotFatal) {
 TEST(Task, BadModelFilesNameTheFile) {
   TaskSpec s = spec("cartpole");
   s.model_file = "/nonexistent/cartpole.xml";
-  std::string msg = expect_invalid(s);
+  std::string msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("task.model_file"), std::string::npos) << msg;
   EXPECT_NE(msg.find("/nonexistent/cartpole.xml"), std::string::npos) << msg;
   s.model_file = write_tmp("malformed.xml", "<mujoco><worldbody><body></worldbody>");
-  msg = expect_invalid(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("malformed.xml"), std::string::npos) << msg;
 }
 
 TEST(Task, BadFeaturesNameTheField) {
   TaskSpec s = spec("cartpole");
   s.features.push_back(FeatureSpec{"joint_torque", {}, {}, 0});
-  std::string msg = expect_invalid(s);
+  std::string msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("task.features[4].type"), std::string::npos) << msg;
   EXPECT_NE(msg.find("joint_torque"), std::string::npos) << msg;
   s = spec("cartpole");
   s.features[0].names = {"no_such_joint"};
-  msg = expect_invalid(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("no_such_joint"), std::string::npos) << msg;
   s = spec("cartpole");
   s.features[1].names = {"slider"};  // sincos of a slide joint
-  msg = expect_invalid(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("not a hinge"), std::string::npos) << msg;
   s = spec("cartpole");
   s.features[0].names = {"slider[0:3]"};
-  msg = expect_invalid(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("out of range"), std::string::npos) << msg;
   s = spec("cartpole");
   s.true_reward = "no_such_reward";
-  msg = expect_invalid(s);
+  msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("task.true_reward"), std::string::npos) << msg;
 }
 
