@@ -43,6 +43,10 @@ add_library(hsbc_core
   src/core/trajectory.cpp
   src/core/mppi.cpp
   src/core/learner.cpp
+  src/core/learners/hsbc.cpp
+  src/core/learners/hsbc_reference_trainer.cpp
+  src/core/learners/hsbc_active_set_trainer.cpp
+  src/core/learners/bt.cpp
   src/core/teacher.cpp
   src/core/query.cpp
   src/core/rollout_provider.cpp
@@ -151,6 +155,7 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_training.cpp
     test/core/test_closed_loop.cpp
     test/core/test_checkpoint.cpp
+    test/core/test_learner_plugins.cpp
     test/core/test_main.cpp)
   target_link_libraries(test_core_planning hsbc_config)
   target_compile_definitions(test_core_planning PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config"

@@ -6,7 +6,7 @@
 //     of this benchmark; its pairs come from far fewer distinct states than a session's).
 //   hsbc_bench_train [history=session|random] [config=FILE] [seed=1] [gamma=G] [task=cartpole] [threads=2]
 //                    [full=1] [out=bench/results/train_<task>.md]
-//   (patience=, max_active=, met=, check=, min_progress= override the trainer's settings; history=session also
+//   (patience=, check=, min_progress= override the trainer's settings; history=session also
 //   takes variant=check:6,patience:20,... : a second trainer timed from the same ensemble on the same batch)
 //   history=session save=DIR also writes, for every measured round, DIR/pairs_<P>/: the labels up to that round
 //     (preferences.log, the dataset format), the ensemble before its update (ensemble_before.txt) and state.txt
@@ -26,7 +26,7 @@
 
 #include "bench_common.hpp"
 #include "hsbc_alignment/config/config_loader.hpp"
-#include "hsbc_alignment/core/learner.hpp"
+#include "hsbc_alignment/core/learners/hsbc.hpp"
 #include "hsbc_alignment/core/mppi.hpp"
 #include "hsbc_alignment/core/preference_store.hpp"
 #include "hsbc_alignment/core/query.hpp"
@@ -45,7 +45,7 @@ std::vector<int> parse_sizes(const std::string& list) {
   return sizes;
 }
 
-const char* const kTrainerKeys[] = {"patience", "max_active", "met", "check", "min_progress"};
+const char* const kTrainerKeys[] = {"patience", "check", "min_progress"};
 
 // The trainer arguments given on the command line, as they are spelled there (" patience=20 check=6").
 std::string trainer_overrides(std::map<std::string, std::string>& a) {
@@ -63,46 +63,38 @@ std::string trainer_list(std::map<std::string, std::string>& a) {
   return s;
 }
 
-// key:value,...: trainer settings (patience, check, min_progress, max_active, met, max_steps, margin = stop_margin,
-// live_logit). The one place the benchmark's trainer arguments are applied: the command line's patience= ...
-// (through trainer_list()) and variant= (applied to a copy of the learner before each measured update, timed on
-// the same batch: a same-state comparison).
-void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
+// key:value,...: the active-set trainer's settings under the benchmark's short names (patience, check = check_every,
+// min_progress, max_steps, margin = stop_margin, live_logit). The one place the benchmark's trainer arguments are
+// applied: the command line's patience= ... (through trainer_list()) and variant= (applied to a copy of the learner
+// before each measured update, timed on the same batch: a same-state comparison).
+std::vector<std::pair<std::string, std::string>> variant_params(const std::string& list) {
+  static const std::map<std::string, std::string> keys{{"patience", "patience"},   {"check", "check_every"},
+                                                       {"min_progress", "min_progress"}, {"max_steps", "max_steps"},
+                                                       {"margin", "stop_margin"},  {"live_logit", "live_logit"}};
+  std::vector<std::pair<std::string, std::string>> out;
   for (std::stringstream ss(list); ss.good();) {
     std::string item;
     std::getline(ss, item, ',');
     if (item.empty()) continue;
     const auto c = item.find(':');
     if (c == std::string::npos) throw std::invalid_argument("variant: '" + item + "' is not key:value");
-    const std::string k = item.substr(0, c), v = item.substr(c + 1);
-    auto number = [&]() {
-      size_t used = 0;
-      double x = 0;
-      try {
-        x = std::stod(v, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used == 0 || used != v.size()) throw std::invalid_argument(k + ": '" + v + "' is not a number");
-      return x;
-    };
-    auto integer = [&]() {
-      const double x = number();
-      if (x != std::floor(x)) throw std::invalid_argument(k + ": '" + v + "' is not an integer");
-      return static_cast<int>(x);
-    };
-    if (k == "patience") hs.patience = integer();
-    else if (k == "check") hs.check_every = integer();
-    else if (k == "min_progress") hs.min_progress = number();
-    else if (k == "max_active") hs.max_active_batches = integer();
-    else if (k == "met") hs.train_met_batches = integer() == 1;
-    else if (k == "max_steps") hs.max_steps = integer();
-    else if (k == "margin") hs.stop_margin = number();
-    else if (k == "live_logit") hs.live_logit = number();
-    else throw std::invalid_argument("variant: unknown trainer key '" + k + "' (patience, check, min_progress, max_active, "
-                                     "met, max_steps, margin, live_logit)");
+    const auto k = keys.find(item.substr(0, c));
+    if (k == keys.end())
+      throw std::invalid_argument("variant: unknown trainer key '" + item.substr(0, c) +
+                                  "' (patience, check, min_progress, max_steps, margin, live_logit)");
+    out.emplace_back(k->second, item.substr(c + 1));
   }
+  return out;
+}
+void apply_variant(const std::string& list, hsbc::HsbcSettings& hs) {
+  hsbc::LearnerParams p("hsbc");
+  hs.bind(p);
+  for (const auto& kv : variant_params(list)) p.set(kv.first, kv.second);
   hs.validate();
+}
+void apply_variant(const std::string& list, hsbc::SessionConfig& cfg) {
+  for (const auto& kv : variant_params(list)) cfg.learner_params["hsbc"][kv.first] = kv.second;
+  cfg.validate();
 }
 
 // One measured update (training, filter, densify), timed as the session times it.
@@ -165,8 +157,8 @@ int saved_history(std::map<std::string, std::string>& a) {
   std::vector<std::string> ov{"seed=" + st["seed"], "gamma=" + st["gamma"], "threads=" + a["threads"], "output_dir="};
   if (!st["task"].empty()) ov.push_back("task=" + st["task"]);
   hsbc::SessionConfig cfg = hsbc::load_session(st["config"], ov, hsbc::default_config_dir());
-  hsbc::HsbcSettings h = cfg.hsbc;
-  h.members = cfg.members, h.gamma = cfg.gamma, h.beta = cfg.task.beta;
+  const auto from_config = hsbc::learner_settings("hsbc", cfg.learner_params["hsbc"]);
+  hsbc::HsbcSettings h = dynamic_cast<const hsbc::HsbcSettings&>(*from_config).in(cfg.learner_context());
   apply_variant(trainer_list(a), h);
   hsbc::HsbcSettings probe = h;
   apply_variant(a["variant"], probe);  // a bad variant= is refused before anything is timed
@@ -213,7 +205,7 @@ int saved_history(std::map<std::string, std::string>& a) {
     timed(*alt, ("variant " + a["variant"]).c_str());
   }
   if (ref) {
-    ref->mutable_settings().early_stop = false;
+    ref->mutable_settings().trainer = "reference";
     timed(*ref, "reference, 500 full steps");
   }
   return 0;
@@ -236,8 +228,8 @@ int session_history(std::map<std::string, std::string>& a) {
                                   std::to_string(probe.batch_size));
   ov.push_back("rounds=" + std::to_string(std::max(probe.rounds, sizes.back() / probe.batch_size)));
   hsbc::SessionConfig cfg = hsbc::load_session(config, ov, hsbc::default_config_dir());
-  apply_variant(trainer_list(a), cfg.hsbc);
-  hsbc::HsbcSettings probe_variant = cfg.hsbc;
+  apply_variant(trainer_list(a), cfg);
+  hsbc::HsbcSettings probe_variant;
   apply_variant(a["variant"], probe_variant);  // a bad variant= is refused before the session runs
   const bool full = a["full"] == "1";
   const std::string out = a["out"].empty() ? "bench/results/train_" + cfg.task.name + ".md" : a["out"];
@@ -277,7 +269,7 @@ int session_history(std::map<std::string, std::string>& a) {
                  ensemble_before);
     std::string t_ref = "-", surv_ref = "-";
     if (ref) {
-      ref->mutable_settings().early_stop = false;
+      ref->mutable_settings().trainer = "reference";
       ref->add_batch(batch);
       const TimedUpdate ur = timed_update(*ref, round);
       t_ref = two_decimals(ur.seconds);
@@ -393,7 +385,7 @@ int main(int argc, char** argv) {
       const TimedUpdate us = timed_update(fast, batches - 1);
       std::string t_ref = "-", surv_ref = "-";
       if (ref) {
-        ref->mutable_settings().early_stop = false;
+        ref->mutable_settings().trainer = "reference";
         ref->add_batch(last);
         const TimedUpdate ur = timed_update(*ref, batches - 1);
         t_ref = two_decimals(ur.seconds);

@@ -7,6 +7,7 @@ Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batc
   hsbc-matched  HSBC with gamma = E / 10 (one vote stricter: no slack for the true reward)
   hsbc-<g>      HSBC with gamma g whatever the error, e.g. hsbc-0.3 (the default session's setting)
   bt            the Bradley-Terry ensemble ("PEBBLE")
+  NAME          any other registered learner by its name (hsbc_session --learners), e.g. rime
 Rounds as the paper (cart-pole 31 at 0 % / 51; walker 81 / 121). Each session writes
 <sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma> or bt), so one session serves every method
 that names the same settings (hsbc-ref at 20 % is hsbc-0.3 at 20 %). Finished sessions are reused and unfinished
@@ -66,9 +67,10 @@ def seeds_arg(s):
 
 
 def method_settings(method, e):
-    """(method, gamma) of a table method at E false labels per 10; ValueError for an unknown name."""
-    if method == "bt":
-        return "bt", None
+    """(method, gamma) of a table method at E false labels per 10; ValueError for an unknown name. A name without
+    "hsbc" is another registered learner (bt, or any added one: hsbc_session --learners), run without a gamma."""
+    if method and method != "hsbc" and not method.startswith("hsbc-") and method.replace("_", "").isalnum():
+        return method, None
     if method == "hsbc-ref":
         return "hsbc", (e + 1) / 10.0
     if method == "hsbc-matched":
@@ -80,7 +82,7 @@ def method_settings(method, e):
             g = -1.0
         if 0.0 <= g < 1.0:
             return "hsbc", g
-    raise ValueError("unknown method '%s' (hsbc-ref, hsbc-matched, hsbc-<gamma>, bt)" % method)
+    raise ValueError("unknown method '%s' (hsbc-ref, hsbc-matched, hsbc-<gamma>, bt or another learner's name)" % method)
 
 
 def label(method):
@@ -90,12 +92,14 @@ def label(method):
         return "HSBC, gamma E/10"
     if method == "bt":
         return "BT (PEBBLE)"
+    if not method.startswith("hsbc-"):
+        return method
     return "HSBC, gamma " + method[5:]
 
 
 def session_dir(sessions, task, method, e, seed):
     kind, gamma = method_settings(method, e)
-    name = "bt" if kind == "bt" else "hsbc_g%g" % gamma
+    name = kind if gamma is None else "hsbc_g%g" % gamma
     return os.path.join(sessions, task, "%s_e%d" % (name, e), "seed%d" % seed)
 
 

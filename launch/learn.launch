@@ -8,7 +8,7 @@
      status says done (or failed), then the learner ends. -->
 <launch>
   <arg name="task" default="cartpole"/>
-  <arg name="method" default="hsbc"/>
+  <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
   <arg name="teacher" default="flips:2"/>
   <arg name="teacher_delay" default="0"/>
   <arg name="teacher_limit" default="0"/>  <!-- the teacher answers only the first this many queries (0: all) -->

@@ -10,7 +10,7 @@
      (the paper's "50 simulated + 50 human labels"). -->
 <launch>
   <arg name="task" default="cartpole"/>
-  <arg name="method" default="hsbc"/>
+  <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
   <arg name="gamma" default="0.3"/>
   <arg name="seed" default="1"/>
   <arg name="rounds" default="10"/>

@@ -7,7 +7,7 @@
 <launch>
   <arg name="dataset"/>
   <arg name="task" default="cartpole"/>
-  <arg name="method" default="hsbc"/>
+  <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
   <arg name="gamma" default="0.3"/>
   <arg name="seed" default="1"/>
   <arg name="threads" default="2"/>

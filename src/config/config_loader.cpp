@@ -282,31 +282,22 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
     n.get("floor", c.noise_floor);
     n.finish();
   }
-  {
-    Reader h(r.child("hsbc"), file, "hsbc");
-    h.get("kappa", c.hsbc.kappa);
-    h.get("mu", c.hsbc.mu);
-    h.get("lr", c.hsbc.lr);
-    h.get("weight_decay", c.hsbc.weight_decay);
-    h.get("max_steps", c.hsbc.max_steps);
-    h.get("early_stop", c.hsbc.early_stop);
-    h.get("check_every", c.hsbc.check_every);
-    h.get("stop_margin", c.hsbc.stop_margin);
-    h.get("patience", c.hsbc.patience);
-    h.get("min_progress", c.hsbc.min_progress);
-    h.get("max_active_batches", c.hsbc.max_active_batches);
-    h.get("train_met_batches", c.hsbc.train_met_batches);
-    h.get("live_logit", c.hsbc.live_logit);
-    h.get("densify_noise", c.hsbc.densify_noise);
-    h.finish();
-  }
-  {
-    Reader b(r.child("bt"), file, "bt");
-    b.get("lr", c.bt.lr);
-    b.get("weight_decay", c.bt.weight_decay);
-    b.get("steps", c.bt.steps);
-    b.get("minibatch", c.bt.minibatch);
-    b.finish();
+  // every registered learner's section (e.g. hsbc:, bt:): its keys are the learner's own (learner.hpp)
+  for (const auto& name : learner_names()) {
+    const YAML::Node sec = r.child(name);
+    if (!sec || sec.IsNull()) continue;
+    if (!sec.IsMap()) bad(file, name, "must be a mapping of the learner's settings");
+    auto& params = c.learner_params[name];
+    for (const auto& kv : sec) {
+      const std::string k = kv.first.as<std::string>();
+      if (!kv.second.IsScalar()) bad(file, name + "." + k, "must be a number, true/false or a word");
+      params[k] = kv.second.Scalar();
+    }
+    try {
+      learner_settings(name, params);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string(e.what()) + " (in " + file + ")");
+    }
   }
   r.finish();
   c.validate();

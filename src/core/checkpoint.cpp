@@ -190,6 +190,7 @@ void visit(IO& io, SessionCheckpoint& c) {
   seq(io, c.records, [&](RoundRecord& r) { visit(io, r); });
   io(c.have_oracle);
   visit(io, c.oracle);
+  io(c.learner_state);
 }
 
 std::string g17(double v) {
@@ -247,17 +248,8 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task) {
   add("eval_every", std::to_string(c.eval_every)), add("eval_rollouts", std::to_string(c.eval_rollouts));
   add("eval_oracle", std::to_string(c.eval_oracle));
   add("noise_start", g17(c.noise_start)), add("noise_decay", g17(c.noise_decay)), add("noise_floor", g17(c.noise_floor));
-  const HsbcSettings& h = c.hsbc;  // members, gamma and beta come from the fields above
-  add("hsbc.kappa", g17(h.kappa)), add("hsbc.mu", g17(h.mu)), add("hsbc.lr", g17(h.lr));
-  add("hsbc.weight_decay", g17(h.weight_decay)), add("hsbc.max_steps", std::to_string(h.max_steps));
-  add("hsbc.early_stop", std::to_string(h.early_stop)), add("hsbc.check_every", std::to_string(h.check_every));
-  add("hsbc.stop_margin", g17(h.stop_margin)), add("hsbc.patience", std::to_string(h.patience));
-  add("hsbc.min_progress", g17(h.min_progress)), add("hsbc.max_active_batches", std::to_string(h.max_active_batches));
-  add("hsbc.train_met_batches", std::to_string(h.train_met_batches)), add("hsbc.live_logit", g17(h.live_logit));
-  add("hsbc.densify_noise", g17(h.densify_noise));
-  const BtSettings& b = c.bt;  // members and temperature likewise
-  add("bt.lr", g17(b.lr)), add("bt.weight_decay", g17(b.weight_decay)), add("bt.steps", std::to_string(b.steps));
-  add("bt.minibatch", std::to_string(b.minibatch));
+  // the method's own settings, every key (members, gamma and the task's fields are above)
+  for (const auto& kv : learner_param_values(c.method, c.method_params())) add(kv.first, kv.second);
   return s;
 }
 
@@ -384,6 +376,7 @@ SessionCheckpoint Session::checkpoint() const {
   for (int m = 0; m < e.members(); ++m) c.params.insert(c.params.end(), e.params(m), e.params(m) + e.num_params());
   c.batches = learner_->batches();
   c.labels = learner_->labels();
+  c.learner_state = learner_->save_state();
   c.buffer.assign(qgen_->buffer().begin(), qgen_->buffer().end());
   c.records = records_;
   c.have_oracle = have_oracle_;
@@ -418,6 +411,11 @@ void Session::restore(const SessionCheckpoint& c) {
   for (int m = 0; m < e.members(); ++m)
     std::copy(c.params.begin() + static_cast<std::ptrdiff_t>(m) * c.num_params,
               c.params.begin() + static_cast<std::ptrdiff_t>(m + 1) * c.num_params, e.params(m));
+  try {
+    learner_->load_state(c.learner_state);
+  } catch (const std::runtime_error& e) {
+    refuse(std::string("malformed: ") + e.what());
+  }
   qgen_->restore_buffer({c.buffer.begin(), c.buffer.end()});
   rng_.set_state(c.rng);
   if (teacher_) teacher_->rng().set_state(c.teacher_rng);

@@ -58,7 +58,7 @@ constexpr uint64_t kRolloutStream = 0x524F4C4C;
 
 void SessionConfig::validate() const {
   task.validate();
-  if (method != "hsbc" && method != "bt") bad("method", "unknown method '" + method + "' (hsbc, bt)");
+  if (!find_learner(method)) learner_settings(method);  // throws "method: unknown method 'x' (registered: ...)"
   if (members < 2) bad("members", "must be >= 2 (M)");
   if (batch_size < 1) bad("batch_size", "must be >= 1 (N)");
   if (!(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1)");
@@ -72,12 +72,30 @@ void SessionConfig::validate() const {
   if (eval_rollouts < 1) bad("eval_rollouts", "must be >= 1");
   if (noise_start < 0 || noise_decay < 0 || noise_floor < 0) bad("noise", "start, decay and floor must be >= 0");
   if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
-  HsbcSettings h = hsbc;
-  h.members = members, h.gamma = gamma, h.beta = task.beta;
-  h.validate();
-  BtSettings b = bt;
-  b.members = members, b.temperature = task.bt_temperature;
-  b.validate();
+  for (const auto& section : learner_params) {
+    if (!find_learner(section.first)) {
+      std::string names;
+      for (const auto& n : learner_names()) names += (names.empty() ? "" : ", ") + n;
+      bad(section.first, "not a registered learner's settings section (registered: " + names + ")");
+    }
+    learner_settings(section.first, section.second)->validate(learner_context());  // "SECTION.KEY: ..."
+  }
+  learner_settings(method, method_params())->validate(learner_context());
+}
+
+const std::map<std::string, std::string>& SessionConfig::method_params() const {
+  static const std::map<std::string, std::string> none;
+  const auto it = learner_params.find(method);
+  return it == learner_params.end() ? none : it->second;
+}
+
+LearnerContext SessionConfig::learner_context() const {
+  LearnerContext c;
+  c.members = members;
+  c.gamma = gamma;
+  c.task = &task;
+  c.seed = seed;
+  return c;
 }
 
 Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 0x53455353)) {
@@ -90,15 +108,10 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   pool_ = std::make_shared<ThreadPool>(cfg_.threads);
   planner_ = std::make_unique<MppiPlanner>(task_, pool_);
   provider_ = std::make_shared<LocalRolloutProvider>(*planner_);
-  if (cfg_.method == "hsbc") {
-    HsbcSettings h = cfg_.hsbc;
-    h.members = cfg_.members, h.gamma = cfg_.gamma, h.beta = cfg_.task.beta;
-    learner_ = std::make_unique<HsbcLearner>(task_->feature_dim(), h, cfg_.seed, pool_);
-  } else {
-    BtSettings b = cfg_.bt;
-    b.members = cfg_.members, b.temperature = cfg_.task.bt_temperature;
-    learner_ = std::make_unique<BtLearner>(task_->feature_dim(), b, cfg_.seed, pool_);
-  }
+  LearnerContext lc = cfg_.learner_context();
+  lc.input_dim = task_->feature_dim();
+  lc.pool = pool_;
+  learner_ = learner_settings(cfg_.method, cfg_.method_params())->make(lc);
   QuerySettings q;
   q.buffer_size = cfg_.buffer_size;
   q.segment_length = cfg_.task.segment_length;
@@ -450,12 +463,7 @@ SessionSummary Session::finish() {
     s.oracle_return = o.mean_return;
     s.fraction_of_oracle = o.mean_return != 0 ? e.mean_return / o.mean_return : std::numeric_limits<double>::quiet_NaN();
   }
-  if (auto* h = dynamic_cast<HsbcLearner*>(learner_.get())) {
-    const auto alive = h->survivors();
-    s.final_survivors = static_cast<int>(std::count(alive.begin(), alive.end(), 1));
-  } else {
-    s.final_survivors = cfg_.members;
-  }
+  s.final_survivors = learner_->final_survivors();
   s.wall_seconds = elapsed_ + seconds_since(t0);  // every round (answer waits included) and this evaluation
   write_outputs(s);
   return s;

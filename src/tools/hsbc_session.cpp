@@ -1,5 +1,6 @@
 // hsbc_session: a complete learning session without ROS.
 //   hsbc_session [--config FILE] [key=value ...] [resume=true] [stop_after=K]
+//   hsbc_session --learners      every learner (method) with its settings keys, defaults and what they do
 // Keys as in config/session.yaml (task, method, teacher, gamma, seed, rounds, threads, output_dir, ...).
 // resume=true continues the session in output_dir from its checkpoint (or starts it when there is none); without
 // it, an output_dir that already holds a session is refused. stop_after=K stops after round K without the final
@@ -24,6 +25,7 @@
 namespace {
 void usage() {
   std::cerr << "usage: hsbc_session [--config FILE] [key=value ...] [resume=true] [stop_after=K]\n"
+               "       hsbc_session --learners    (the methods, each with its settings: METHOD.KEY=VALUE)\n"
                "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
                "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
                "  teachers: oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E +equal:DELTA +skip:THRESH\n";
@@ -48,6 +50,9 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
       usage();
+      return 0;
+    } else if (a == "--learners") {
+      std::cout << hsbc::describe_learners();
       return 0;
     } else if (a == "--config") {
       if (i + 1 >= argc) {

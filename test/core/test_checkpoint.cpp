@@ -17,34 +17,17 @@
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/core/session.hpp"
+#include "session_testing.hpp"
 
 using namespace hsbc;
 
 namespace {
-// the settings of test/ros/resume.test (6 rounds of cartpole, M = 8, small MPPI)
+using hsbc_test::slurp;
+using hsbc_test::spit;
 SessionConfig small(const std::string& dir, std::vector<std::string> more = {}) {
-  std::vector<std::string> ov{"task=cartpole", "method=hsbc", "teacher=flips:2", "gamma=0.2", "seed=7", "rounds=6",
-                              "threads=2", "members=8", "max_rollouts_per_round=3",
-                              "task_overrides.random_rounds=2", "task_overrides.train_length=60",
-                              "task_overrides.eval_length=30", "task_overrides.train_mppi.samples=64",
-                              "task_overrides.train_mppi.horizon=10", "task_overrides.eval_mppi.samples=64",
-                              "task_overrides.eval_mppi.horizon=10", "output_dir=" + dir};
-  ov.insert(ov.end(), more.begin(), more.end());
-  const std::string cd = HSBC_TEST_CONFIG_DIR;
-  return load_session(cd + "/session.yaml", ov, cd);
+  return hsbc_test::small_session(dir, more);
 }
-std::string tmpdir(const std::string& name) {
-  const std::string d = ::testing::TempDir() + "hsbc_ckpt_" + name + "_" + std::to_string(::getpid());
-  std::system(("rm -rf '" + d + "'").c_str());
-  return d;
-}
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-void spit(const std::string& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
+std::string tmpdir(const std::string& name) { return hsbc_test::fresh_dir("hsbc_ckpt", name); }
 // rounds.csv without its timing columns (t_rollout .. t_round)
 std::string untimed_rounds(const std::string& dir) {
   std::istringstream in(slurp(dir + "/rounds.csv"));
@@ -175,9 +158,10 @@ TEST(Checkpoint, OtherSettingsVersionsAndBuildsAreRefusedWithTheReason) {
 
   const std::string path = Session::checkpoint_path(c.output_dir), good = slurp(path);
   std::string bad = good;
-  bad[8] = 2;  // format version 2
+  bad[8] = static_cast<char>(kCheckpointVersion + 1);  // a later format version
   spit(path, bad);
-  expect_refused(c, "format version 2; this build reads version 1", "another version");
+  expect_refused(c, "format version " + std::to_string(kCheckpointVersion + 1) + "; this build reads version " +
+                        std::to_string(kCheckpointVersion), "another version");
   bad = good;
   bad[0] = 'X';
   spit(path, bad);

@@ -53,7 +53,7 @@ TEST(Config, OverridesApply) {
   EXPECT_EQ(c.method, "bt");
   EXPECT_DOUBLE_EQ(c.gamma, 0.3);
   EXPECT_EQ(c.seed, 7u);
-  EXPECT_EQ(c.hsbc.max_steps, 50);
+  EXPECT_EQ(c.learner_params.at("hsbc").at("max_steps"), "50");
   EXPECT_EQ(c.task.train_mppi.samples, 32);
   EXPECT_EQ(c.task.train_mppi.horizon, 25);  // the rest of the task block is kept
   EXPECT_EQ(c.teacher, "stoc:5+mistake:0.1");
@@ -76,6 +76,13 @@ TEST(Config, BadValuesNameTheField) {
                                 {"no_such_key=3", "no_such_key"},
                                 {"hsbc.no_such=1", "hsbc.no_such"},
                                 {"hsbc.check_every=0", "hsbc.check_every"},
+                                {"hsbc.max_steps=abc", "hsbc.max_steps"},
+                                {"hsbc.max_steps=2.5", "hsbc.max_steps"},
+                                {"hsbc.lr=nan", "hsbc.lr"},
+                                {"hsbc.trainer=sgd", "hsbc.trainer"},
+                                {"hsbc.early_stop=false", "hsbc.early_stop"},
+                                {"bt.steps=0", "bt.steps"},  // a section other than the method's is checked too
+                                {"bt={steps: [1, 2]}", "bt.steps"},
                                 {"threads=0", "threads"}};
   for (const auto& c : cases) {
     const std::string msg = load_error({c.override_});

@@ -3,7 +3,8 @@
 
 #include <algorithm>
 
-#include "hsbc_alignment/core/learner.hpp"
+#include "hsbc_alignment/core/learners/bt.hpp"
+#include "hsbc_alignment/core/learners/hsbc.hpp"
 #include "hsbc_alignment/core/query.hpp"
 
 using namespace hsbc;

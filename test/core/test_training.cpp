@@ -6,7 +6,8 @@
 #include <set>
 
 #include "hsbc_alignment/config/config_loader.hpp"
-#include "hsbc_alignment/core/learner.hpp"
+#include "hsbc_alignment/core/learners/bt.hpp"
+#include "hsbc_alignment/core/learners/hsbc.hpp"
 #include "hsbc_alignment/core/mppi.hpp"
 #include "hsbc_alignment/core/query.hpp"
 #include "hsbc_alignment/core/teacher.hpp"
@@ -54,7 +55,7 @@ std::vector<char> train_and_filter(const std::vector<std::vector<LabeledQuery>>&
   s.members = 8;
   s.gamma = gamma;
   s.beta = 10;
-  s.early_stop = early;
+  s.trainer = early ? "active_set" : "reference";
   HsbcLearner l(6, s, 21, std::make_shared<ThreadPool>(2));
   for (const auto& b : data) l.add_batch(b);
   const UpdateStats st = l.train(0);
@@ -104,7 +105,7 @@ TEST(Training, ActiveSetTrainerKeepsAsManyMembersAsTheReferenceOnGrowingHistorie
         fast.update(static_cast<int>(b));
       }
       HsbcLearner ref = fast;
-      ref.mutable_settings().early_stop = false;
+      ref.mutable_settings().trainer = "reference";
       fast.add_batch(data.back());
       ref.add_batch(data.back());
       fast_steps += fast.train(6).steps_run;

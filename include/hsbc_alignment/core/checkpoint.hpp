@@ -13,9 +13,10 @@
 //           round, rollout counter, next query id, elapsed seconds, the session's and the teacher's random
 //           streams, the ensemble's parameters, every label (both segments in full) in the order the learner took
 //           them, the query generator's trajectory buffer (newest first), every round's record, the oracle
-//           evaluation if done.
-// The learner's training state (packed batches, the table of distinct states) is rebuilt from the labels; its
-// random streams are derived from (seed, round), so nothing else is kept between rounds.
+//           evaluation if done, the learner's own state (PreferenceLearner::save_state; empty for HSBC and BT).
+// The learner's training state (HSBC's packed batches and table of distinct states) is rebuilt from the labels; the
+// random streams of HSBC and BT are derived from (seed, round), so they keep nothing else between rounds.
+// Version 2: learners as plug-ins (their settings under their own names, e.g. hsbc.trainer; the learner's state).
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -27,7 +28,7 @@
 
 namespace hsbc {
 
-constexpr uint32_t kCheckpointVersion = 1;
+constexpr uint32_t kCheckpointVersion = 2;
 
 /// A checkpoint refused, with the reason: not a checkpoint, another format version, another build, other
 /// settings (naming each), truncated, corrupted (checksum), malformed.
@@ -54,6 +55,7 @@ struct SessionCheckpoint {
   std::vector<RoundRecord> records;
   bool have_oracle = false;
   EvalResult oracle;
+  std::string learner_state;                               // PreferenceLearner::save_state()
 };
 
 /// What decides the bits of a session besides its settings: compiler, SIMD instruction sets, Eigen and MuJoCo

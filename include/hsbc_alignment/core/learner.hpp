@@ -1,61 +1,32 @@
 #pragma once
-// Reward learners over an ensemble: HSBC (batch cuts with a conservative vote) and the Bradley-Terry baseline.
+// Reward learners as plug-ins: the interface every learner implements, its settings by name, and the registry a
+// session's `method` is looked up in. The session, the config loader, the nodes and the launch files only ever
+// pass the method's name and its settings section through; they never name a learner.
+//
+// Adding a learner (e.g. "rime"):
+//   1. src/core/learners/rime.cpp: a class derived from PreferenceLearner; a settings struct derived from
+//      LearnerSettings whose bind() names its keys (its YAML section `rime:` and the overrides `rime.KEY=VALUE`
+//      take exactly these), whose validate() names a bad field ("rime.KEY: ...") and whose make() builds the
+//      learner; at the end of the file `HSBC_REGISTER_LEARNER(rime, "one line for hsbc_session --learners",
+//      RimeSettings)`.
+//   2. add the file to hsbc_core's sources in CMakeLists.txt.
+// Then `method: rime` works everywhere a method is taken (hsbc_session, learn.launch method:=rime, bench/table.py),
+// its settings are checked, listed by `hsbc_session --learners` and compared by checkpoints, and the session saves
+// and restores whatever save_state() returns, so resumes stay exact.
+#include <functional>
+#include <map>
 #include <memory>
 #include <string>
-#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "hsbc_alignment/core/reward_ensemble.hpp"
 #include "hsbc_alignment/core/rng.hpp"
+#include "hsbc_alignment/core/task.hpp"
 #include "hsbc_alignment/core/thread_pool.hpp"
 #include "hsbc_alignment/core/trajectory.hpp"
 
 namespace hsbc {
-
-struct HsbcSettings {
-  int members = 16;             // M
-  double gamma = 0.2;           // conservativeness: a member may disagree with N - floor((1-gamma) N) labels per batch
-  double beta = 10.0;           // soft-vote sharpness
-  double kappa = 3.0;
-  double mu = 0.75;
-  double lr = 5e-3;
-  double weight_decay = 1e-3;
-  int max_steps = 500;          // Adam steps per round (the reference always runs all of them)
-  /// Active-set training: every check_every steps a member is re-evaluated on every stored batch; it stops once
-  /// it meets every cut with margin. Until the next check its steps train the batches whose cut it does not meet
-  /// with margin, plus (train_met_batches) the gradient of the met batches' terms taken at the check.
-  /// false: the reference's max_steps full-history steps.
-  bool early_stop = true;
-  int check_every = 3;
-  double stop_margin = 0.005;   // a label counts as met only when s*(R0-R1) >= stop_margin (segment-mean units)
-  /// A member whose shortfall (the summed distance to the margin of the labels it still needs per violated cut)
-  /// has not fallen below its best by more than min_progress, relatively, for `patience` checks is left to the
-  /// filter (patience 0: never give up before max_steps).
-  int patience = 40;
-  double min_progress = 0.0;
-  int max_active_batches = 0;   // at most this many violated batches per step, the most violated first (0: all)
-  /// true (default): the met batches' surrogate terms stay in the objective, as in the reference; their gradient,
-  /// computed at every check over the distinct states, is added to every step until the next check. It keeps the
-  /// survivors through a session (trained on violated batches only, members break met cuts and the survivors die
-  /// out within ~10 rounds): better with a vote of slack (gamma 0.3 at 20 % false labels: 0.91 of the oracle against
-  /// 0.77), worse with none (gamma matched), and slower per round; see the README.
-  /// false: only violated batches are trained (with max_active_batches 2, check_every 10, patience 6,
-  /// min_progress 0.02: the trainer of earlier versions).
-  bool train_met_batches = true;
-  double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
-  double densify_noise = 1e-4;
-  void validate() const;
-};
-
-struct BtSettings {
-  int members = 16;
-  double temperature = 10.0;    // P(first) = sigmoid(temperature * (R0 - R1))
-  double lr = 5e-3;
-  double weight_decay = 1e-3;
-  int steps = 50;               // Adam steps per round
-  int minibatch = 32;           // pairs per step (all pairs when fewer)
-  void validate() const;
-};
 
 /// What one update did (per round).
 struct UpdateStats {
@@ -69,9 +40,11 @@ struct UpdateStats {
 class PreferenceLearner {
  public:
   virtual ~PreferenceLearner() = default;
-  /// Adds one answered batch (FIRST/SECOND cut; EQUAL kept for learners that model ties; SKIP refused).
+  /// Adds one answered batch (FIRST/SECOND cut; EQUAL kept for learners that model ties; SKIP refused), appending
+  /// its labels to labels_ in order with .batch set to the batch's index (batches_, then ++batches_; -1 for a label
+  /// that is kept but cuts nothing): checkpoints hand the labels back through add_batch grouped by that index.
   virtual void add_batch(const std::vector<LabeledQuery>& batch) = 0;
-  /// Trains on everything so far (and, for HSBC, filters and densifies).
+  /// Trains on everything so far (and, for HSBC, filters and densifies). round: the session's round, for seeding.
   virtual UpdateStats update(int round) = 0;
   virtual const RewardEnsemble& ensemble() const = 0;
   virtual RewardEnsemble& mutable_ensemble() = 0;
@@ -79,6 +52,15 @@ class PreferenceLearner {
   /// Fraction of the non-tie labels so far whose preferred segment has the higher ensemble-mean return.
   /// (This generic version scores every stored segment; HSBC scores its table of distinct states once.)
   virtual double label_agreement() const;
+  /// Members the learner stands behind now (HSBC: those meeting every cut); the session's final_survivors.
+  virtual int final_survivors() const { return ensemble().members(); }
+  /// State between rounds beyond the ensemble's parameters and the labels (both restored by the session before
+  /// load_state, the labels through add_batch in their order): e.g. a sample-selection threshold that grows with
+  /// training. Saved in every checkpoint; a learner whose update depends only on (seed, round, labels, ensemble)
+  /// keeps the default (nothing).
+  virtual std::string save_state() const { return {}; }
+  /// Restores save_state()'s bytes; std::runtime_error (naming the learner) for bytes it cannot take.
+  virtual void load_state(const std::string& bytes);
   const std::vector<LabeledQuery>& labels() const { return labels_; }
   int batches() const { return batches_; }
 
@@ -87,78 +69,96 @@ class PreferenceLearner {
   int batches_ = 0;
 };
 
-/// One stored batch, laid out for batched forward passes: columns [seg0 of pair 0 | seg1 of pair 0 | ...].
-struct PackedBatch {
-  MatrixXf x;                   // d x (2 n L)
-  /// The same columns as indices into the learner's table of distinct states (HsbcLearner::states()).
-  std::vector<int> state;
-  std::vector<float> sign;      // s_j = +1 when the first segment is preferred, -1 otherwise
-  int length = 0;               // L
-  int cut = 0;                  // c_k = floor((1 - gamma) n)
-  int pairs() const { return static_cast<int>(sign.size()); }
+/// What the session gives every learner: the reward input size, the ensemble size M, the session's gamma (a user
+/// setting of the session, which HSBC's cut takes), the task (e.g. its beta and bt_temperature), the session's
+/// seed and its thread pool.
+struct LearnerContext {
+  int input_dim = 0;
+  int members = 16;
+  double gamma = 0.3;
+  const TaskSpec* task = nullptr;
+  uint64_t seed = 1;
+  std::shared_ptr<ThreadPool> pool;
 };
 
-/// floor((1 - gamma) n), robust to the rounding of 1 - gamma.
-int cut_threshold(double gamma, int n);
-/// Hard votes V_k of member m on a batch: labels with s*(R0-R1) > margin. Strict, unlike the spec's H(0) = 1: a
-/// member whose two segment returns are exactly equal does not agree. Otherwise a dead network (every ReLU off,
-/// a constant output) agrees with every label, survives every cut, and densify fills the ensemble with it.
-int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin = 0.0);
-/// Segment-return differences R_m(seg0) - R_m(seg1) of member m for every pair of the batch.
-void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, std::vector<float>& out);
-/// The spec's densify step on a survivor mask; returns true when members were replaced.
-bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng);
-
-class HsbcLearner : public PreferenceLearner {
+/// A learner's settings keys, bound once to the fields of its settings struct: reading the YAML section and the
+/// overrides, listing them (hsbc_session --learners) and comparing them in checkpoints all go through it.
+class LearnerParams {
  public:
-  HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);
-  void add_batch(const std::vector<LabeledQuery>& batch) override;
-  UpdateStats update(int round) override;
-  const RewardEnsemble& ensemble() const override { return ensemble_; }
-  RewardEnsemble& mutable_ensemble() override { return ensemble_; }
-  std::string method() const override { return "hsbc"; }
-  /// Same value as the generic version, from one ensemble-mean pass over the distinct stored states.
-  double label_agreement() const override;
-
-  /// Surrogate training only (no filtering): exposed for tests comparing the early-stopping trainer to the full one.
-  UpdateStats train(int round);
-  /// Members meeting every stored cut.
-  std::vector<char> survivors() const;
-  const std::vector<PackedBatch>& packed() const { return packed_; }
-  /// Every distinct stored state (d x U). Segments overlap (pairs are cut from a few trajectories, each paired
-  /// with the 20 buffered ones), so a state appears in several batches; training and the filter evaluate each
-  /// distinct state once per pass and sum segment returns from those rewards (exact: equal features, equal reward).
-  const MatrixXf& states() const { return states_; }
-  const HsbcSettings& settings() const { return s_; }
-  HsbcSettings& mutable_settings() { return s_; }
+  struct Field {
+    std::string key;          // without the section
+    std::string type;         // number | integer | true/false | text
+    std::string doc;
+  };
+  explicit LearnerParams(std::string section) : section_(std::move(section)) {}
+  const std::string& section() const { return section_; }
+  LearnerParams& add(const std::string& key, double& v, const std::string& doc);
+  LearnerParams& add(const std::string& key, int& v, const std::string& doc);
+  LearnerParams& add(const std::string& key, bool& v, const std::string& doc);
+  LearnerParams& add(const std::string& key, std::string& v, const std::string& doc);
+  /// A key of earlier versions: set() refuses it, saying what to use instead.
+  LearnerParams& retired(const std::string& key, const std::string& instead);
+  /// Sets a key from its text ("0.5", "true", "12", "reference"); std::invalid_argument "SECTION.KEY: ..." for an
+  /// unknown or retired key or a value of the wrong type.
+  void set(const std::string& key, const std::string& text);
+  /// Every key with its current value ("SECTION.KEY", text; numbers exact: the shortest text that reads back
+  /// bit for bit).
+  std::vector<std::pair<std::string, std::string>> values() const;
+  std::vector<Field> fields() const;
 
  private:
-  double train_member(int m, int& steps);
-  double dloss_dsoft(double S, int cut) const;
-  HsbcSettings s_;
-  uint64_t seed_;
-  std::shared_ptr<ThreadPool> pool_;
-  RewardEnsemble ensemble_;
-  std::vector<PackedBatch> packed_;
-  MatrixXf states_;                                 // d x U distinct states
-  std::unordered_map<std::string, int> state_id_;   // a state's bytes -> its column in states_
+  struct Slot {
+    Field field;
+    std::function<void(const std::string&)> set;
+    std::function<std::string()> get;
+  };
+  const Slot* find(const std::string& key) const;
+  std::string section_;
+  std::vector<Slot> slots_;
+  std::map<std::string, std::string> retired_;
 };
 
-class BtLearner : public PreferenceLearner {
+/// A learner's own settings (one struct per learner; its YAML section is the learner's registered name).
+class LearnerSettings {
  public:
-  BtLearner(int input_dim, const BtSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);
-  void add_batch(const std::vector<LabeledQuery>& batch) override;
-  UpdateStats update(int round) override;
-  const RewardEnsemble& ensemble() const override { return ensemble_; }
-  RewardEnsemble& mutable_ensemble() override { return ensemble_; }
-  std::string method() const override { return "bt"; }
-
- private:
-  BtSettings s_;
-  uint64_t seed_;
-  std::shared_ptr<ThreadPool> pool_;
-  RewardEnsemble ensemble_;
-  std::vector<int> usable_;  // indices into labels_ of FIRST / SECOND / EQUAL answers
+  virtual ~LearnerSettings() = default;
+  /// Names every key of the learner's section (with a line of documentation each).
+  virtual void bind(LearnerParams& p) = 0;
+  /// Throws std::invalid_argument naming the field ("SECTION.KEY: ..."), with the session's context applied.
+  virtual void validate(const LearnerContext& c) const = 0;
+  virtual std::unique_ptr<PreferenceLearner> make(const LearnerContext& c) const = 0;
 };
+
+struct LearnerRegistration {
+  std::string name;          // the method's name and its settings section
+  std::string description;   // one line
+  std::function<std::unique_ptr<LearnerSettings>()> defaults;
+};
+
+/// Adds a learner (HSBC_REGISTER_LEARNER does it at load time); std::logic_error for a name taken twice.
+bool register_learner(LearnerRegistration r);
+/// nullptr for a name that is not registered.
+const LearnerRegistration* find_learner(const std::string& name);
+/// Registered names, sorted.
+std::vector<std::string> learner_names();
+/// A method's settings: its defaults with `params` (key -> text, keys without the section) applied.
+/// std::invalid_argument "method: unknown method 'x' (registered: bt, hsbc)" or "SECTION.KEY: ..." (not yet
+/// validated against a context: LearnerSettings::validate does that).
+std::unique_ptr<LearnerSettings> learner_settings(const std::string& method,
+                                                  const std::map<std::string, std::string>& params = {});
+/// The method's settings keys with their values after `params` ("SECTION.KEY", text), e.g. for checkpoints.
+std::vector<std::pair<std::string, std::string>> learner_param_values(const std::string& method,
+                                                                      const std::map<std::string, std::string>& params);
+/// Every registered learner with its keys, defaults and documentation, for `hsbc_session --learners`.
+std::string describe_learners();
+
+#define HSBC_LEARNER_CONCAT2(a, b) a##b
+#define HSBC_LEARNER_CONCAT(a, b) HSBC_LEARNER_CONCAT2(a, b)
+/// Registers SettingsType (default-constructible, derived from LearnerSettings) as the learner NAME.
+#define HSBC_REGISTER_LEARNER(NAME, DESCRIPTION, SettingsType)                                              \
+  namespace {                                                                                                \
+  const bool HSBC_LEARNER_CONCAT(hsbc_registered_learner_, NAME) = ::hsbc::register_learner(               \
+      {#NAME, DESCRIPTION, [] { return std::unique_ptr<::hsbc::LearnerSettings>(new SettingsType()); }});  \
+  }
 
 }  // namespace hsbc

@@ -22,7 +22,7 @@ namespace hsbc {
 
 struct SessionConfig {
   TaskSpec task;
-  std::string method = "hsbc";        // hsbc | bt
+  std::string method = "hsbc";        // a registered learner (learner.hpp; `hsbc_session --learners` lists them)
   /// The session's own synthetic teacher (teacher.hpp), which needs the task's ground-truth reward; "none": every
   /// answer comes from outside (people, a teacher node, a replayed dataset) through give_answer / replay_round.
   std::string teacher = "flips:2";
@@ -48,8 +48,14 @@ struct SessionConfig {
   bool eval_clip = true;              // the session tools render the final evaluation rollout into
                                       // <output_dir>/evaluation.gif (the core only keeps the rollout)
   double noise_start = 0.2, noise_decay = 0.002, noise_floor = 0.02;
-  HsbcSettings hsbc;                  // members, gamma, beta are taken from the fields above / the task
-  BtSettings bt;                      // members, temperature likewise
+  /// Learners' own settings as text, by section (a learner's name) and key, e.g. learner_params["hsbc"]["max_steps"]
+  /// = "50" (YAML: `hsbc: {max_steps: 50}`; override: hsbc.max_steps=50). Keys not given keep the learner's
+  /// defaults (`hsbc_session --learners`); only the method's section is used, every one given is validated.
+  std::map<std::string, std::map<std::string, std::string>> learner_params;
+  /// The method's section of learner_params (empty when none is given).
+  const std::map<std::string, std::string>& method_params() const;
+  /// What the learner gets from the session (input_dim 0 and no pool: the session fills them in).
+  LearnerContext learner_context() const;
   void validate() const;              // throws std::invalid_argument naming the field
 };
 

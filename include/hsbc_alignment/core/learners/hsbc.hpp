@@ -1,0 +1,116 @@
+#pragma once
+// HSBC (Hypothesis Space Batch Cutting): every answered batch cuts the ensemble with a conservative vote; members
+// are trained on a surrogate of the cuts, filtered, and the survivors densified. Registered as method "hsbc".
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "hsbc_alignment/core/learner.hpp"
+
+namespace hsbc {
+
+/// HSBC's settings; section `hsbc:` (members, gamma and beta come from the session and the task).
+struct HsbcSettings : LearnerSettings {
+  int members = 16;             // M (the session's)
+  double gamma = 0.2;           // the session's: a member may disagree with N - floor((1-gamma) N) labels per batch
+  double beta = 10.0;           // the task's soft-vote sharpness
+  double kappa = 3.0;
+  double mu = 0.75;
+  double lr = 5e-3;
+  double weight_decay = 1e-3;
+  int max_steps = 500;
+  /// "active_set" (default): hsbc_active_set_trainer.cpp, the reference's objective trained until every cut is met
+  /// with margin. "reference": hsbc_reference_trainer.cpp, the reference's max_steps full-history Adam steps.
+  std::string trainer = "active_set";
+  // active_set only:
+  int check_every = 3;          // a member is re-evaluated on every stored batch every check_every steps
+  double stop_margin = 0.005;   // a label counts as met only when s*(R0-R1) >= stop_margin (segment-mean units)
+  /// A member whose shortfall (the summed distance to the margin of the labels it still needs per violated cut)
+  /// has not fallen below its best by more than min_progress, relatively, for `patience` checks is left to the
+  /// filter (patience 0: never give up before max_steps).
+  int patience = 40;
+  double min_progress = 0.0;
+  double live_logit = 6.0;      // labels with |beta s dR| >= live_logit have no gradient left: held until the next check
+  // both:
+  double densify_noise = 1e-4;
+
+  void bind(LearnerParams& p) override;
+  /// Checks the fields as they are (members, gamma and beta included).
+  void validate() const;
+  void validate(const LearnerContext& c) const override;
+  std::unique_ptr<PreferenceLearner> make(const LearnerContext& c) const override;
+  /// A copy with the context's members, gamma and beta.
+  HsbcSettings in(const LearnerContext& c) const;
+};
+
+/// One stored batch, laid out for batched forward passes: columns [seg0 of pair 0 | seg1 of pair 0 | ...].
+struct PackedBatch {
+  MatrixXf x;                   // d x (2 n L)
+  /// The same columns as indices into the learner's table of distinct states (HsbcLearner::states()).
+  std::vector<int> state;
+  std::vector<float> sign;      // s_j = +1 when the first segment is preferred, -1 otherwise
+  int length = 0;               // L
+  int cut = 0;                  // c_k = floor((1 - gamma) n)
+  int pairs() const { return static_cast<int>(sign.size()); }
+};
+
+/// floor((1 - gamma) n), robust to the rounding of 1 - gamma.
+int cut_threshold(double gamma, int n);
+/// Hard votes V_k of member m on a batch: labels with s*(R0-R1) > margin. Strict, unlike the spec's H(0) = 1: a
+/// member whose two segment returns are exactly equal does not agree. Otherwise a dead network (every ReLU off,
+/// a constant output) agrees with every label, survives every cut, and densify fills the ensemble with it.
+int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin = 0.0);
+/// Segment-return differences R_m(seg0) - R_m(seg1) of member m for every pair of the batch.
+void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, std::vector<float>& out);
+/// The spec's densify step on a survivor mask; returns true when members were replaced.
+bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng);
+
+class HsbcLearner : public PreferenceLearner {
+ public:
+  HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);
+  void add_batch(const std::vector<LabeledQuery>& batch) override;
+  UpdateStats update(int round) override;
+  const RewardEnsemble& ensemble() const override { return ensemble_; }
+  RewardEnsemble& mutable_ensemble() override { return ensemble_; }
+  std::string method() const override { return "hsbc"; }
+  /// Same value as the generic version, from one ensemble-mean pass over the distinct stored states.
+  double label_agreement() const override;
+  int final_survivors() const override;
+
+  /// Surrogate training only (no filtering): exposed for tests comparing the two trainers.
+  UpdateStats train(int round);
+  /// Members meeting every stored cut.
+  std::vector<char> survivors() const;
+  const std::vector<PackedBatch>& packed() const { return packed_; }
+  /// Every distinct stored state (d x U). Segments overlap (pairs are cut from a few trajectories, each paired
+  /// with the 20 buffered ones), so a state appears in several batches; training and the filter evaluate each
+  /// distinct state once per pass and sum segment returns from those rewards (exact: equal features, equal reward).
+  const MatrixXf& states() const { return states_; }
+  const HsbcSettings& settings() const { return s_; }
+  HsbcSettings& mutable_settings() { return s_; }
+
+ private:
+  // The two trainers, one file each: they return the member's final surrogate loss and count its Adam steps.
+  double train_reference(int m, int& steps);    // hsbc_reference_trainer.cpp
+  double train_active_set(int m, int& steps);   // hsbc_active_set_trainer.cpp
+  // Pieces both trainers use.
+  /// One forward pass of member m over every distinct state (kept in ws), then every batch's return differences.
+  void all_differences(int m, MlpWorkspace& ws, std::vector<std::vector<float>>& diffs) const;
+  /// Adds batch k's surrogate gradient (dL/dS_k = g) to dout, indexed like states_.
+  void add_batch_gradient(int k, double g, const std::vector<float>& diff, float* dout) const;
+  /// The soft vote S_k = sum_j sigmoid(beta s_j dR_j) of batch k.
+  double soft_vote(int k, const std::vector<float>& diff) const;
+  /// dL/dS_k of the surrogate term -log sigmoid(kappa (S_k - mu c_k)), and the term itself.
+  double dloss_dsoft(double S, int cut) const;
+  double surrogate(double S, int cut) const;
+  HsbcSettings s_;
+  uint64_t seed_;
+  std::shared_ptr<ThreadPool> pool_;
+  RewardEnsemble ensemble_;
+  std::vector<PackedBatch> packed_;
+  MatrixXf states_;                                 // d x U distinct states
+  std::unordered_map<std::string, int> state_id_;   // a state's bytes -> its column in states_
+};
+
+}  // namespace hsbc

@@ -1,0 +1,126 @@
+// The Bradley-Terry ensemble and its registration.
+#include "hsbc_alignment/core/learners/bt.hpp"
+
+#include <stdexcept>
+
+#include "hsbc_alignment/core/learner_math.hpp"
+
+namespace hsbc {
+
+using namespace learner_math;
+
+namespace {
+[[noreturn]] void bad(const std::string& field, const std::string& what) {
+  throw std::invalid_argument(field + ": " + what);
+}
+}  // namespace
+
+void BtSettings::bind(LearnerParams& p) {
+  p.add("lr", lr, "Adam learning rate")
+      .add("weight_decay", weight_decay, "L2 weight decay added to the gradient")
+      .add("steps", steps, "Adam steps per member and round")
+      .add("minibatch", minibatch, "pairs per step, drawn without replacement (all pairs when fewer)");
+}
+
+void BtSettings::validate() const {
+  if (members < 2) bad("members", "must be >= 2");
+  if (!(temperature > 0)) bad("bt.temperature", "must be > 0");
+  if (!(lr > 0)) bad("bt.lr", "must be > 0");
+  if (!(weight_decay >= 0)) bad("bt.weight_decay", "must be >= 0");
+  if (steps < 1) bad("bt.steps", "must be >= 1");
+  if (minibatch < 1) bad("bt.minibatch", "must be >= 1");
+}
+
+BtSettings BtSettings::in(const LearnerContext& c) const {
+  BtSettings s = *this;
+  s.members = c.members;
+  if (c.task) s.temperature = c.task->bt_temperature;
+  return s;
+}
+
+void BtSettings::validate(const LearnerContext& c) const { in(c).validate(); }
+
+std::unique_ptr<PreferenceLearner> BtSettings::make(const LearnerContext& c) const {
+  return std::make_unique<BtLearner>(c.input_dim, in(c), c.seed, c.pool);
+}
+
+BtLearner::BtLearner(int input_dim, const BtSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool)
+    : s_(s), seed_(seed), pool_(std::move(pool)) {
+  s_.validate();
+  if (!pool_) pool_ = std::make_shared<ThreadPool>(1);
+  ensemble_ = RewardEnsemble(s_.members, input_dim, mix_seed(seed, 0x42544C4E));
+}
+
+void BtLearner::add_batch(const std::vector<LabeledQuery>& batch) {
+  for (const auto& l : batch) {
+    if (l.answer == Answer::kSkip) throw std::invalid_argument("batch: SKIP answers never enter a batch");
+    check_segments(l, ensemble_.input_dim());
+  }
+  for (const auto& l : batch) {
+    labels_.push_back(l);
+    labels_.back().batch = batches_;
+    usable_.push_back(static_cast<int>(labels_.size()) - 1);
+  }
+  ++batches_;
+}
+
+UpdateStats BtLearner::update(int round) {
+  UpdateStats st;
+  const auto t0 = Clock::now();
+  const int M = ensemble_.members();
+  st.survivors = M;
+  if (usable_.empty()) return st;
+  const int n = static_cast<int>(usable_.size());
+  const int B = std::min(n, s_.minibatch);
+  std::vector<double> losses(M, 0.0);
+  pool_->parallel_for(M, [&](int m, int) {
+    const int P = ensemble_.num_params();
+    Adam adam(P, s_.lr, s_.weight_decay);
+    AlignedFloats grad(P);
+    std::vector<float> diff;
+    MlpWorkspace ws;
+    Rng rng(mix_seed(seed_, 0x42544D42, static_cast<uint64_t>(round), static_cast<uint64_t>(m)));
+    std::vector<int> pick(n);
+    for (int i = 0; i < n; ++i) pick[i] = usable_[i];
+    const int L = labels_[usable_[0]].query.first.length();
+    MatrixXf x(ensemble_.input_dim(), static_cast<Eigen::Index>(2 * B) * L);
+    Eigen::Matrix<float, 1, Eigen::Dynamic> dout(1, x.cols());
+    double loss = 0;
+    for (int step = 0; step < s_.steps; ++step) {
+      if (B < n) {  // a fresh random minibatch without replacement
+        for (int i = 0; i < B; ++i) std::swap(pick[i], pick[i + static_cast<int>(rng.below(n - i))]);
+      }
+      for (int j = 0; j < B; ++j) {
+        const auto& q = labels_[pick[j]].query;
+        if (q.first.length() != L) throw std::invalid_argument("bt: every segment must have the same length");
+        x.middleCols(static_cast<Eigen::Index>(2 * j) * L, L) = q.first.features;
+        x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = q.second.features;
+      }
+      ensemble_.forward(m, x, ws);
+      pair_differences(ws.out, B, L, diff);
+      std::fill(grad.begin(), grad.end(), 0.f);
+      loss = 0;
+      for (int j = 0; j < B; ++j) {
+        const Answer a = labels_[pick[j]].answer;
+        const double y = a == Answer::kFirst ? 1.0 : a == Answer::kSecond ? 0.0 : 0.5;
+        const double z = s_.temperature * diff[j];
+        loss -= (y * log_sigmoid(z) + (1 - y) * log_sigmoid(-z)) / B;
+        const float per = static_cast<float>(s_.temperature * (sigmoid(z) - y) / B / L);
+        dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
+        dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+      }
+      ensemble_.backward(m, x, dout, ws, grad.data());
+      adam.step(ensemble_.params(m), grad.data());
+    }
+    losses[m] = loss;
+  });
+  for (double l : losses) st.loss += l;
+  st.steps_run = M * s_.steps;
+  st.train_seconds = seconds_since(t0);
+  return st;
+}
+
+}  // namespace hsbc
+
+HSBC_REGISTER_LEARNER(bt, "the Bradley-Terry ensemble (PEBBLE's reward model): logistic likelihood of the labels",
+                      hsbc::BtSettings)

@@ -1,0 +1,269 @@
+// HSBC: storing batches, the cut, the filter, densify, and its registration. The two trainers are in
+// hsbc_reference_trainer.cpp and hsbc_active_set_trainer.cpp.
+#include "hsbc_alignment/core/learners/hsbc.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "hsbc_alignment/core/learner_math.hpp"
+
+namespace hsbc {
+
+using namespace learner_math;
+
+namespace {
+[[noreturn]] void bad(const std::string& field, const std::string& what) {
+  throw std::invalid_argument(field + ": " + what);
+}
+// The hard vote V_k from a batch's return differences: labels with s*(R0-R1) > margin (a tie never agrees).
+int votes_for(const PackedBatch& b, const std::vector<float>& diff, double margin) {
+  int v = 0;
+  for (int j = 0; j < b.pairs(); ++j) v += (b.sign[j] * diff[j] > margin) ? 1 : 0;
+  return v;
+}
+}  // namespace
+
+// ---------------------------------------------------------------- settings
+
+void HsbcSettings::bind(LearnerParams& p) {
+  p.add("kappa", kappa, "surrogate sharpness: each batch's term is -log sigmoid(kappa (S_k - mu c_k))")
+      .add("mu", mu, "share of the cut c_k the soft vote S_k is pushed above, in (0, 1]")
+      .add("lr", lr, "Adam learning rate")
+      .add("weight_decay", weight_decay, "L2 weight decay added to the gradient")
+      .add("max_steps", max_steps, "Adam steps per member and round (reference: always all; active_set: at most)")
+      .add("trainer", trainer, "active_set (train until every cut is met with margin) | reference (max_steps full steps)")
+      .add("check_every", check_every, "active_set: steps between two evaluations on every stored batch")
+      .add("stop_margin", stop_margin, "active_set: a label is met when s (R0 - R1) >= stop_margin (segment means)")
+      .add("patience", patience, "active_set: checks without a new best shortfall before the filter decides (0: never)")
+      .add("min_progress", min_progress, "active_set: relative fall of the shortfall that counts as a new best")
+      .add("live_logit", live_logit, "active_set: labels with |beta s dR| >= this are held until the next check")
+      .add("densify_noise", densify_noise, "std of the noise added to the survivors' copies that replace the cut members");
+  p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
+      .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
+      .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");
+}
+
+void HsbcSettings::validate() const {
+  if (members < 2) bad("members", "must be >= 2");
+  if (!(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1)");
+  if (!(beta > 0)) bad("hsbc.beta", "must be > 0");
+  if (!(kappa > 0)) bad("hsbc.kappa", "must be > 0");
+  if (!(mu > 0 && mu <= 1)) bad("hsbc.mu", "must be in (0, 1]");
+  if (!(lr > 0)) bad("hsbc.lr", "must be > 0");
+  if (!(weight_decay >= 0)) bad("hsbc.weight_decay", "must be >= 0");
+  if (max_steps < 1) bad("hsbc.max_steps", "must be >= 1");
+  if (trainer != "active_set" && trainer != "reference")
+    bad("hsbc.trainer", "unknown trainer '" + trainer + "' (active_set, reference)");
+  if (check_every < 1) bad("hsbc.check_every", "must be >= 1");
+  if (!(stop_margin >= 0)) bad("hsbc.stop_margin", "must be >= 0");
+  if (patience < 0) bad("hsbc.patience", "must be >= 0 (0 = never give up before max_steps)");
+  if (!(min_progress >= 0 && min_progress < 1)) bad("hsbc.min_progress", "must be in [0, 1)");
+  if (!(live_logit > 0)) bad("hsbc.live_logit", "must be > 0");
+  if (!(densify_noise >= 0)) bad("hsbc.densify_noise", "must be >= 0");
+}
+
+HsbcSettings HsbcSettings::in(const LearnerContext& c) const {
+  HsbcSettings s = *this;
+  s.members = c.members;
+  s.gamma = c.gamma;
+  if (c.task) s.beta = c.task->beta;
+  return s;
+}
+
+void HsbcSettings::validate(const LearnerContext& c) const { in(c).validate(); }
+
+std::unique_ptr<PreferenceLearner> HsbcSettings::make(const LearnerContext& c) const {
+  return std::make_unique<HsbcLearner>(c.input_dim, in(c), c.seed, c.pool);
+}
+
+// ---------------------------------------------------------------- the cut, the filter, densify
+
+int cut_threshold(double gamma, int n) { return static_cast<int>(std::floor((1.0 - gamma) * n + 1e-9)); }
+
+void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, std::vector<float>& out) {
+  e.forward(m, b.x, ws);
+  pair_differences(ws.out, b.pairs(), b.length, out);
+}
+
+int hard_votes(const RewardEnsemble& e, int m, const PackedBatch& b, MlpWorkspace& ws, double margin) {
+  std::vector<float> diff;
+  return_differences(e, m, b, ws, diff);
+  return votes_for(b, diff, margin);
+}
+
+bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng) {
+  const int M = e.members();
+  std::vector<int> alive;
+  for (int m = 0; m < M; ++m)
+    if (survives[m]) alive.push_back(m);
+  const int n = static_cast<int>(alive.size());
+  if (n <= 1 || n == M) return false;
+  const int P = e.num_params();
+  const RewardEnsemble old = e;
+  for (int slot = 0; slot < M; ++slot) {
+    const int src = alive[slot % n];
+    float* dst = e.params(slot);
+    std::copy(old.params(src), old.params(src) + P, dst);
+    if (slot >= n)
+      for (int i = 0; i < P; ++i) dst[i] += static_cast<float>(noise * rng.normal());
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- the learner
+
+HsbcLearner::HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool)
+    : s_(s), seed_(seed), pool_(std::move(pool)) {
+  s_.validate();
+  if (!pool_) pool_ = std::make_shared<ThreadPool>(1);
+  ensemble_ = RewardEnsemble(s_.members, input_dim, mix_seed(seed, 0x48534243));
+}
+
+void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
+  PackedBatch pb;
+  int L = -1;
+  std::vector<const LabeledQuery*> cut;
+  for (const auto& l : batch) {
+    if (l.answer == Answer::kSkip) throw std::invalid_argument("batch: SKIP answers never enter a batch");
+    check_segments(l, ensemble_.input_dim());
+    if (l.answer == Answer::kEqual) continue;
+    if (L < 0) L = l.query.first.length();
+    if (l.query.first.length() != L)
+      throw std::invalid_argument("batch: every segment of a batch must have the same length");
+    cut.push_back(&l);
+  }
+  const int batch_index = cut.empty() ? -1 : batches_;
+  for (const auto& l : batch) {
+    labels_.push_back(l);
+    labels_.back().batch = l.answer == Answer::kEqual ? -1 : batch_index;
+  }
+  if (cut.empty()) return;  // only ties: stored, but they never cut
+  const int n = static_cast<int>(cut.size());
+  pb.length = L;
+  pb.x.resize(ensemble_.input_dim(), static_cast<Eigen::Index>(2 * n) * L);
+  for (int j = 0; j < n; ++j) {
+    pb.x.middleCols(static_cast<Eigen::Index>(2 * j) * L, L) = cut[j]->query.first.features;
+    pb.x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = cut[j]->query.second.features;
+    pb.sign.push_back(cut[j]->answer == Answer::kFirst ? 1.f : -1.f);
+  }
+  pb.cut = cut_threshold(s_.gamma, n);
+  // Distinct states: a column's bytes identify it (equal features give equal rewards, so merging is exact).
+  const int d = ensemble_.input_dim();
+  const Eigen::Index U = states_.cols();
+  std::vector<Eigen::Index> fresh;
+  pb.state.resize(pb.x.cols());
+  for (Eigen::Index c = 0; c < pb.x.cols(); ++c) {
+    std::string key(reinterpret_cast<const char*>(pb.x.col(c).data()), sizeof(float) * d);
+    auto it = state_id_.try_emplace(std::move(key), static_cast<int>(U + fresh.size()));
+    if (it.second) fresh.push_back(c);
+    pb.state[c] = it.first->second;
+  }
+  states_.conservativeResize(d, U + static_cast<Eigen::Index>(fresh.size()));
+  for (size_t i = 0; i < fresh.size(); ++i) states_.col(U + static_cast<Eigen::Index>(i)) = pb.x.col(fresh[i]);
+  packed_.push_back(std::move(pb));
+  ++batches_;
+}
+
+double HsbcLearner::label_agreement() const {
+  if (packed_.empty()) return 1.0;
+  MlpWorkspace ws;
+  std::vector<float> r(static_cast<size_t>(states_.cols()));
+  ensemble_.forward_mean(states_, ws, r.data());
+  int agree = 0, total = 0;
+  std::vector<float> diff;
+  for (const auto& b : packed_) {
+    indexed_differences(b.pairs(), b.length, b.state.data(), r.data(), diff);
+    for (int j = 0; j < b.pairs(); ++j) agree += ((diff[j] > 0) == (b.sign[j] > 0)) ? 1 : 0;  // a tie: "second"
+    total += b.pairs();
+  }
+  return static_cast<double>(agree) / total;
+}
+
+void HsbcLearner::all_differences(int m, MlpWorkspace& ws, std::vector<std::vector<float>>& diffs) const {
+  ensemble_.forward(m, states_, ws);
+  const int K = static_cast<int>(packed_.size());
+  for (int k = 0; k < K; ++k) {
+    const PackedBatch& b = packed_[k];
+    indexed_differences(b.pairs(), b.length, b.state.data(), ws.out.data(), diffs[k]);
+  }
+}
+
+void HsbcLearner::add_batch_gradient(int k, double g, const std::vector<float>& diff, float* dout) const {
+  const PackedBatch& b = packed_[k];
+  for (int j = 0; j < b.pairs(); ++j) {
+    const double sj = sigmoid(s_.beta * b.sign[j] * diff[j]);
+    add_pair_gradient(b.length, b.state.data() + static_cast<std::ptrdiff_t>(2 * j) * b.length,
+                      g * s_.beta * b.sign[j] * sj * (1.0 - sj), dout);
+  }
+}
+
+double HsbcLearner::soft_vote(int k, const std::vector<float>& diff) const {
+  double S = 0;
+  for (int j = 0; j < packed_[k].pairs(); ++j) S += sigmoid(s_.beta * packed_[k].sign[j] * diff[j]);
+  return S;
+}
+
+double HsbcLearner::dloss_dsoft(double S, int cut) const { return -s_.kappa * (1.0 - sigmoid(s_.kappa * (S - s_.mu * cut))); }
+
+double HsbcLearner::surrogate(double S, int cut) const { return -log_sigmoid(s_.kappa * (S - s_.mu * cut)); }
+
+UpdateStats HsbcLearner::train(int round) {
+  UpdateStats st;
+  const auto t0 = Clock::now();
+  if (packed_.empty()) {
+    st.survivors = ensemble_.members();
+    return st;
+  }
+  const int M = ensemble_.members();
+  std::vector<double> losses(M, 0.0);
+  std::vector<int> steps(M, 0);
+  const bool reference = s_.trainer == "reference";
+  pool_->parallel_for(M, [&](int m, int) {
+    losses[m] = reference ? train_reference(m, steps[m]) : train_active_set(m, steps[m]);
+  });
+  for (int m = 0; m < M; ++m) {
+    st.loss += losses[m];
+    st.steps_run += steps[m];
+  }
+  st.train_seconds = seconds_since(t0);
+  return st;
+}
+
+std::vector<char> HsbcLearner::survivors() const {
+  const int M = ensemble_.members();
+  std::vector<char> alive(M, 1);
+  if (packed_.empty()) return alive;
+  pool_->parallel_for(M, [&](int m, int) {
+    MlpWorkspace ws;
+    std::vector<float> diff;
+    ensemble_.forward(m, states_, ws);
+    for (const auto& b : packed_) {
+      indexed_differences(b.pairs(), b.length, b.state.data(), ws.out.data(), diff);
+      if (votes_for(b, diff, 0.0) < b.cut) {
+        alive[m] = 0;
+        break;
+      }
+    }
+  });
+  return alive;
+}
+
+int HsbcLearner::final_survivors() const {
+  const auto alive = survivors();
+  return static_cast<int>(std::count(alive.begin(), alive.end(), 1));
+}
+
+UpdateStats HsbcLearner::update(int round) {
+  UpdateStats st = train(round);
+  const auto alive = survivors();
+  st.survivors = static_cast<int>(std::count(alive.begin(), alive.end(), 1));
+  Rng rng(mix_seed(seed_, 0x44454E53, static_cast<uint64_t>(round)));
+  st.densified = densify(ensemble_, alive, s_.densify_noise, rng);
+  return st;
+}
+
+}  // namespace hsbc
+
+HSBC_REGISTER_LEARNER(hsbc, "Hypothesis Space Batch Cutting: each batch cuts the ensemble by a conservative vote "
+                            "V >= floor((1 - gamma) N)", hsbc::HsbcSettings)
