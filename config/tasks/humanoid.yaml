@@ -19,11 +19,12 @@ true_reward: humanoid_standup
 train_length: 200
 eval_length: 300
 segment_length: 50
-# Training plans with the spline sampler (see MppiSettings) at 1/16 of the reference MPPI's mj_steps: on the ground
-# truth over 300 steps it gets 0.82 of the reference's return (it sits up and rises, the reference stands), plain
-# MPPI with as many samples 0.47 (bench/results/oracle_humanoid.md); enough for informative training rollouts. The
-# evaluation keeps the reference MPPI (the spec's train setting: {samples: 1024, horizon: 25, sigma: 1.2}).
-train_mppi: {method: spline, knots: 3, samples: 64, horizon: 25, sigma: 1.0, lambda: 0.01}
+# Training plans with the spline sampler (see MppiSettings) at 1/27 of the reference MPPI's mj_steps (64 samples,
+# horizon 15): on the ground truth over 300 steps it gets 0.84 of the reference's return (it sits up, the reference
+# stands), plain MPPI with 64 samples over 25 steps 0.47 (bench/results/oracle_humanoid.md): enough for informative
+# training rollouts. The evaluation keeps the reference MPPI. The spec's training planner: {samples: 1024,
+# horizon: 25, sigma: 1.2}.
+train_mppi: {method: spline, knots: 3, samples: 64, horizon: 15, sigma: 0.75, lambda: 0.01}
 eval_mppi: {samples: 1024, horizon: 25, sigma: 0.75, lambda: 0.01}
 beta: 5
 bt_temperature: 3
