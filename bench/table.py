@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The paper's results tables (cart-pole, walker) on this machine, built piece by piece.
+"""The paper's results tables (cart-pole, walker, humanoid) on this machine, built piece by piece.
 
 Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batch of 10) by method:
   hsbc-ref      HSBC with the reference code's vote threshold N - E - 1, i.e. gamma = (E + 1) / 10: the setting the
@@ -8,7 +8,7 @@ Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batc
   hsbc-<g>      HSBC with gamma g whatever the error, e.g. hsbc-0.3 (the default session's setting)
   bt            the Bradley-Terry ensemble ("PEBBLE")
   NAME          any other registered learner by its name (hsbc_session --learners), e.g. rime
-Rounds as the paper (cart-pole 31 at 0 % / 51; walker 81 / 121). Each session writes
+Rounds as the paper (cart-pole 31 at 0 % / 51; walker 81 / 121; humanoid 101 / 151). Each session writes
 <sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma> or bt), so one session serves every method
 that names the same settings (hsbc-ref at 20 % is hsbc-0.3 at 20 %). Finished sessions are reused and unfinished
 ones continue from their checkpoint (hsbc_session resume=true), so the script can be stopped and run again, or run a
@@ -49,6 +49,9 @@ TASKS = {
     "walker": {"oracle": 473.0, "rounds": (81, 121), "seeds": "1-5",
                "hsbc": (459.5, 441.4, 447.1, 417.2), "bt": (444.4, 421.2, 401.9, 277.0),
                "eval": "the spline sampler 48/30/0.75 (5 knots) on the ensemble mean, 500 steps"},
+    "humanoid": {"oracle": 206.7, "rounds": (101, 151), "seeds": "1-5",
+                 "hsbc": (134.8, 148.0, 117.9, 106.5), "bt": (107.0, 85.6, 84.2, 69.3),
+                 "eval": "the reference MPPI 1024/25/0.75 on the ensemble mean, 300 steps"},
 }
 CSV_HEADER = ["error", "method", "seeds", "mean", "std", "oracle", "fraction", "pearson", "wall_s"]
 SEED_HEADER = ["error", "method", "seed", "return", "oracle", "fraction", "pearson", "wall_s", "threads",

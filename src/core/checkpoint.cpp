@@ -175,7 +175,7 @@ void visit(IO& io, SessionCheckpoint& c) {
   io(c.build);
   seq(io, c.settings, [&](std::pair<std::string, std::string>& kv) { io(kv.first), io(kv.second); });
   io(c.round), io(c.rollout_counter), io(c.next_query_id), io(c.elapsed);
-  visit(io, c.rng), visit(io, c.teacher_rng);
+  visit(io, c.rng), visit(io, c.teacher_rng), io(c.teacher_seen_sum), io(c.teacher_seen);
   io(c.members), io(c.input_dim), io(c.hidden), io(c.num_params), io(c.params), io(c.batches);
   seq(io, c.labels, [&](LabeledQuery& l) { visit(io, l); });
   seq(io, c.buffer, [&](std::shared_ptr<const Trajectory>& t) {
@@ -370,7 +370,11 @@ SessionCheckpoint Session::checkpoint() const {
   c.next_query_id = next_query_id_;
   c.elapsed = elapsed_;
   c.rng = rng_.state();
-  if (teacher_) c.teacher_rng = teacher_->rng().state();  // teacher none: answers from outside, no stream
+  if (teacher_) {  // teacher none: answers from outside, no stream
+    c.teacher_rng = teacher_->rng().state();
+    c.teacher_seen_sum = teacher_->seen_return_sum();
+    c.teacher_seen = teacher_->seen_segments();
+  }
   const RewardEnsemble& e = learner_->ensemble();
   c.members = e.members(), c.input_dim = e.input_dim(), c.hidden = e.hidden(), c.num_params = e.num_params();
   for (int m = 0; m < e.members(); ++m) c.params.insert(c.params.end(), e.params(m), e.params(m) + e.num_params());
@@ -418,7 +422,10 @@ void Session::restore(const SessionCheckpoint& c) {
   }
   qgen_->restore_buffer({c.buffer.begin(), c.buffer.end()});
   rng_.set_state(c.rng);
-  if (teacher_) teacher_->rng().set_state(c.teacher_rng);
+  if (teacher_) {
+    teacher_->rng().set_state(c.teacher_rng);
+    teacher_->set_seen(c.teacher_seen_sum, c.teacher_seen);
+  }
   round_ = c.round;
   rollout_counter_ = c.rollout_counter;
   next_query_id_ = c.next_query_id;

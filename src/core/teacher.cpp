@@ -1,6 +1,7 @@
 #include "hsbc_alignment/core/teacher.hpp"
 
 #include <cmath>
+#include <numeric>
 #include <sstream>
 #include <stdexcept>
 
@@ -8,7 +9,9 @@ namespace hsbc {
 
 namespace {
 [[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("teacher: " + what); }
-bool is_labeller(const std::string& k) { return k == "oracle" || k == "stoc" || k == "myopic"; }
+bool is_labeller(const std::string& k) {
+  return k == "oracle" || k == "stoc" || k == "stoc_mean" || k == "myopic";
+}
 double discounted(const Segment& s, double g) {
   double sum = 0, w = 1;
   for (int t = s.length() - 1; t >= 0; --t, w *= g) sum += w * s.true_reward[t];
@@ -36,23 +39,27 @@ Teacher::Teacher(const std::string& spec, uint64_t seed) : spec_(spec), rng_(mix
     };
     if (st.kind == "oracle") {
       if (has) bad("oracle takes no parameter");
-    } else if (st.kind == "stoc") {
-      need(5.0);
-      if (st.param <= 0) bad("stoc:BETA needs BETA > 0");
+    } else if (st.kind == "stoc" || st.kind == "stoc_mean") {
+      need(st.kind == "stoc" ? 1.0 : 5.0);
+      if (st.param <= 0) bad(st.kind + ":BETA needs BETA > 0");
     } else if (st.kind == "myopic") {
-      need(0.98);
+      need(0.9);
       if (st.param <= 0 || st.param > 1) bad("myopic:GAMMA needs GAMMA in (0, 1]");
     } else if (st.kind == "mistake") {
-      need(0.2);
+      need(0.1);
       if (st.param < 0 || st.param > 1) bad("mistake:EPS needs EPS in [0, 1]");
     } else if (st.kind == "flips") {
       if (!has || st.param < 0 || st.param != std::floor(st.param)) bad("flips:E needs a whole number E >= 0");
-    } else if (st.kind == "equal") {
-      if (!has || st.param < 0) bad("equal:DELTA needs DELTA >= 0");
-    } else if (st.kind == "skip") {
-      if (!has) bad("skip:THRESH needs a threshold");
+    } else if (st.kind == "equal" || st.kind == "skip") {
+      need(0.1);
+      if (st.param < 0) bad(st.kind + ":EPS needs EPS >= 0");
+    } else if (st.kind == "equal_abs") {
+      if (!has || st.param < 0) bad("equal_abs:DELTA needs DELTA >= 0");
+    } else if (st.kind == "skip_abs") {
+      if (!has) bad("skip_abs:THRESH needs a threshold");
     } else {
-      bad("unknown stage '" + st.kind + "' (known: oracle, stoc, myopic, mistake, flips, equal, skip)");
+      bad("unknown stage '" + st.kind +
+          "' (known: oracle, stoc, stoc_mean, myopic, mistake, flips, equal, skip, equal_abs, skip_abs)");
     }
     if (!stages_.empty() && is_labeller(st.kind)) bad("labeller '" + st.kind + "' must come first");
     if (stages_.empty() && !is_labeller(st.kind)) stages_.push_back(Stage{"oracle", 0});
@@ -69,7 +76,7 @@ std::vector<Answer> Teacher::answer(const std::vector<Query>& batch) {
 std::vector<Answer> Teacher::answer(const std::vector<const Query*>& batch) {
   const size_t n = batch.size();
   std::vector<Answer> out(n, Answer::kFirst);
-  std::vector<double> r0(n), r1(n);
+  std::vector<double> r0(n), r1(n), g0(n), g1(n);  // mean rewards, returns
   for (size_t i = 0; i < n; ++i) {
     if (batch[i]->first.true_reward.size() != static_cast<size_t>(batch[i]->first.length()) ||
         batch[i]->second.true_reward.size() != static_cast<size_t>(batch[i]->second.length()))
@@ -78,7 +85,12 @@ std::vector<Answer> Teacher::answer(const std::vector<const Query*>& batch) {
           "one; without it people answer)");
     r0[i] = batch[i]->first.mean_true_reward();
     r1[i] = batch[i]->second.mean_true_reward();
+    g0[i] = std::accumulate(batch[i]->first.true_reward.begin(), batch[i]->first.true_reward.end(), 0.0);
+    g1[i] = std::accumulate(batch[i]->second.true_reward.begin(), batch[i]->second.true_reward.end(), 0.0);
+    seen_sum_ += g0[i] + g1[i];
+    seen_ += 2;
   }
+  const double gbar = seen_ > 0 ? seen_sum_ / static_cast<double>(seen_) : 0.0;
   auto flip = [](Answer& a) {
     if (a == Answer::kFirst)
       a = Answer::kSecond;
@@ -88,9 +100,10 @@ std::vector<Answer> Teacher::answer(const std::vector<const Query*>& batch) {
   for (const auto& st : stages_) {
     if (st.kind == "oracle") {
       for (size_t i = 0; i < n; ++i) out[i] = r0[i] >= r1[i] ? Answer::kFirst : Answer::kSecond;
-    } else if (st.kind == "stoc") {
+    } else if (st.kind == "stoc" || st.kind == "stoc_mean") {
+      const bool means = st.kind == "stoc_mean";
       for (size_t i = 0; i < n; ++i) {
-        const double z = st.param * (r0[i] - r1[i]);
+        const double z = st.param * (means ? r0[i] - r1[i] : g0[i] - g1[i]);
         const double p = 1.0 / (1.0 + std::exp(-z));
         out[i] = rng_.bernoulli(p) ? Answer::kFirst : Answer::kSecond;
       }
@@ -110,8 +123,14 @@ std::vector<Answer> Teacher::answer(const std::vector<const Query*>& batch) {
       for (size_t i = 0; i < e; ++i) flip(out[idx[i]]);
     } else if (st.kind == "equal") {
       for (size_t i = 0; i < n; ++i)
-        if (out[i] != Answer::kSkip && std::abs(r0[i] - r1[i]) < st.param) out[i] = Answer::kEqual;
+        if (out[i] != Answer::kSkip && std::abs(g0[i] - g1[i]) < st.param * gbar) out[i] = Answer::kEqual;
     } else if (st.kind == "skip") {
+      for (size_t i = 0; i < n; ++i)
+        if (g0[i] <= st.param * gbar && g1[i] <= st.param * gbar) out[i] = Answer::kSkip;
+    } else if (st.kind == "equal_abs") {
+      for (size_t i = 0; i < n; ++i)
+        if (out[i] != Answer::kSkip && std::abs(r0[i] - r1[i]) < st.param) out[i] = Answer::kEqual;
+    } else if (st.kind == "skip_abs") {
       for (size_t i = 0; i < n; ++i)
         if (r0[i] < st.param && r1[i] < st.param) out[i] = Answer::kSkip;
     }

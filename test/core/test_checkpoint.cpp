@@ -98,8 +98,9 @@ void expect_refused(const SessionConfig& cfg, const std::string& why_part, const
 TEST(Checkpoint, ResumedSessionsEndAsTheUninterruptedOneBitForBit) {
   for (const std::string method : {"hsbc", "bt"}) {
     SCOPED_TRACE(method);
-    // evaluated every 2 rounds; BT over 5 rounds with another teacher
-    const std::vector<std::string> m{"method=" + method, method == "bt" ? "teacher=mistake:0.2" : "teacher=flips:2",
+    // evaluated every 2 rounds; BT over 5 rounds with another teacher, whose EQUAL threshold follows the returns it
+    // has seen (teacher state that a resume must restore)
+    const std::vector<std::string> m{"method=" + method, method == "bt" ? "teacher=mistake:0.2+equal:0.1" : "teacher=flips:2",
                                      method == "bt" ? "rounds=5" : "rounds=6", "eval_every=2"};
     const SessionConfig a = small(tmpdir("a" + method), m);
     SessionSummary sa, sb, sc;
@@ -129,6 +130,23 @@ TEST(Checkpoint, ResumedSessionsEndAsTheUninterruptedOneBitForBit) {
       t_rounds += std::stod(f[23]);
     }
     EXPECT_GE(sb.wall_seconds, t_rounds * 0.999);
+  }
+}
+
+// Everything a checkpoint holds comes back: the checkpoint of a session just resumed is, byte for byte, the one it
+// was resumed from (the teacher's returns seen included, which few answers depend on).
+TEST(Checkpoint, AResumedSessionsCheckpointIsTheOneItResumedFrom) {
+  for (const std::string teacher : {"teacher=mistake:0.2+equal:0.1", "teacher=stoc:0.5+skip:0.5"}) {
+    const SessionConfig c = small(tmpdir("same"), {"method=bt", teacher, "rounds=5"});
+    auto s = std::make_unique<Session>(c);
+    while (s->rounds_done() < 3) s->run_round();
+    const std::string before = encode_checkpoint(s->checkpoint());
+    EXPECT_EQ(slurp(Session::checkpoint_path(c.output_dir)), before);
+    s.reset();
+    s = Session::resume(c);
+    const SessionCheckpoint again = s->checkpoint();
+    EXPECT_GT(again.teacher_seen, 0) << teacher;
+    EXPECT_TRUE(encode_checkpoint(again) == before) << teacher;
   }
 }
 

@@ -99,7 +99,7 @@ TEST(ClosedLoop, SameSeedSameSessionWithOneOrTwoThreads) {
 // An answerer outside the session (a person, a teacher node) answers through the stages, in any order, with
 // skips: the session is the same as run_round's with the same teacher.
 TEST(ClosedLoop, OutsideAnswerersInAnyOrderGiveTheSameSession) {
-  SessionConfig c = few_rounds(2, "stoc:5+equal:0.01", 4);
+  SessionConfig c = few_rounds(2, "stoc:0.5+equal:0.1", 4);
   c.eval_oracle = false;
   Session a(c), b(c);
   Teacher outside(c.teacher, Session::teacher_seed(c));

@@ -69,18 +69,31 @@ TEST(Teacher, ExactFlipsPerBatch) {
   EXPECT_EQ(wrong(small, t.answer(small)), 2);  // never more than the batch holds
 }
 
-TEST(Teacher, StocFollowsItsLogisticLaw) {
-  const double beta = 5.0;
-  Teacher t("stoc:5", 11);
-  for (double delta : {-0.6, -0.2, 0.0, 0.3, 0.8}) {
-    std::vector<Query> qs(4000, query(0.5 + delta / 2, 0.5 - delta / 2));
-    const auto ans = t.answer(qs);
-    int first = 0;
-    for (auto a : ans) first += a == Answer::kFirst;
-    const double p = 1.0 / (1.0 + std::exp(-beta * delta));
-    const double sd = std::sqrt(p * (1 - p) / 4000);
-    EXPECT_NEAR(first / 4000.0, p, 4 * sd + 1e-3) << "delta " << delta;
+// B-Pref's get_label: with beta > 0 the label is Bernoulli(softmax(beta [G0, G1])[1]) for "second", G the
+// segment returns (sums), i.e. P(first) = sigmoid(beta (G0 - G1)); stoc_mean applies beta to mean rewards.
+TEST(Teacher, StocFollowsB_PrefsLogisticLawOnReturns) {
+  for (const char* kind : {"stoc", "stoc_mean"}) {
+    const double beta = std::string(kind) == "stoc" ? 0.5 : 5.0;
+    Teacher t(std::string(kind) + ":" + std::to_string(beta), 11);
+    for (double delta : {-0.6, -0.2, 0.0, 0.03, 0.08}) {  // mean-reward differences over 10 steps
+      std::vector<Query> qs(4000, query(0.5 + delta / 2, 0.5 - delta / 2));
+      const auto ans = t.answer(qs);
+      int first = 0;
+      for (auto a : ans) first += a == Answer::kFirst;
+      const double dG = std::string(kind) == "stoc" ? 10 * delta : delta;  // returns: sums of 10 steps
+      const double p = 1.0 / (1.0 + std::exp(-beta * dG));
+      const double sd = std::sqrt(p * (1 - p) / 4000);
+      EXPECT_NEAR(first / 4000.0, p, 4 * sd + 1e-3) << kind << " delta " << delta;
+    }
   }
+  // the same stoc:BETA is far more rational on 50-step returns than on means (the paper's B-Pref numbers use returns)
+  Teacher returns("stoc:1", 3), means("stoc_mean:1", 3);
+  std::vector<Query> qs(2000, query(0.55, 0.45, 50));
+  int r = 0, m = 0;
+  const auto ar = returns.answer(qs), am = means.answer(qs);
+  for (size_t i = 0; i < qs.size(); ++i) r += ar[i] == Answer::kFirst, m += am[i] == Answer::kFirst;
+  EXPECT_GT(r, 0.98 * 2000);               // sigmoid(5) = 0.993
+  EXPECT_LT(m, 0.56 * 2000);               // sigmoid(0.1) = 0.525
 }
 
 TEST(Teacher, MyopicWeighsLaterStepsMore) {
@@ -96,13 +109,33 @@ TEST(Teacher, MyopicWeighsLaterStepsMore) {
   EXPECT_EQ(myopic.answer(std::vector<Query>{q})[0], Answer::kFirst);
 }
 
-TEST(Teacher, SkipAndEqualThresholds) {
-  Teacher skip("skip:0.2", 1);
+TEST(Teacher, AbsoluteSkipAndEqualThresholds) {
+  Teacher skip("skip_abs:0.2", 1);
   std::vector<Query> qs{query(0.1, 0.15), query(0.1, 0.5), query(0.9, 0.1)};
   EXPECT_EQ(skip.answer(qs), (std::vector<Answer>{Answer::kSkip, Answer::kSecond, Answer::kFirst}));
-  Teacher equal("equal:0.05", 1);
+  Teacher equal("equal_abs:0.05", 1);
   std::vector<Query> qe{query(0.50, 0.52), query(0.5, 0.7)};
   EXPECT_EQ(equal.answer(qe), (std::vector<Answer>{Answer::kEqual, Answer::kSecond}));
+}
+
+// B-Pref's thresholds are relative: EPS times the mean return Gbar of the segments seen so far (this batch's
+// included), on returns (sums). Gbar here: 10 steps of mean rewards (0.1, 0.15, 0.1, 0.5, 0.9, 0.1) / 6 * 10 = 3.
+TEST(Teacher, RelativeSkipAndEqualThresholdsFollowTheReturnsSeen) {
+  std::vector<Query> qs{query(0.1, 0.15), query(0.1, 0.5), query(0.9, 0.1)};  // returns 1, 1.5 | 1, 5 | 9, 1
+  Teacher skip("skip:0.6", 1);  // threshold 0.6 * 3 = 1.8: both returns of the first pair below it
+  EXPECT_EQ(skip.answer(qs), (std::vector<Answer>{Answer::kSkip, Answer::kSecond, Answer::kFirst}));
+  EXPECT_EQ(skip.seen_segments(), 6);
+  EXPECT_NEAR(skip.seen_return_sum(), 18.5, 1e-9);
+  Teacher equal("equal:0.2", 1);  // threshold 0.2 * 3 = 0.6: |1 - 1.5| = 0.5 is equal, 4 and 8 are not
+  EXPECT_EQ(equal.answer(qs), (std::vector<Answer>{Answer::kEqual, Answer::kSecond, Answer::kFirst}));
+  // the threshold moves with what the teacher has seen: after a pair of large returns (200 each) the same batch
+  // gives Gbar = (18.5 + 400 + 18.5) / 14 = 31.2, threshold 6.2, and the second pair (4 apart) is equal too...
+  EXPECT_EQ(equal.answer(std::vector<Query>{query(20, 20)}), (std::vector<Answer>{Answer::kEqual}));
+  EXPECT_EQ(equal.answer(qs), (std::vector<Answer>{Answer::kEqual, Answer::kEqual, Answer::kFirst}));
+  // ... and a teacher resumed from the returns seen answers as the uninterrupted one
+  Teacher resumed("equal:0.2", 1);
+  resumed.set_seen(equal.seen_return_sum() - 18.5, equal.seen_segments() - 6);
+  EXPECT_EQ(resumed.answer(qs), (std::vector<Answer>{Answer::kEqual, Answer::kEqual, Answer::kFirst}));
 }
 
 TEST(Teacher, Composition) {
@@ -124,8 +157,8 @@ TEST(Teacher, SeededAndReproducible) {
 }
 
 TEST(Teacher, BadSpecificationsNameTheProblem) {
-  for (const char* spec : {"", "oracle:3", "bogus", "stoc:-1", "mistake:1.5", "flips:1.5", "flips", "mistake:abc",
-                           "mistake:0.1+stoc:3", "myopic:0"}) {
+  for (const char* spec : {"", "oracle:3", "bogus", "stoc:-1", "stoc_mean:0", "mistake:1.5", "flips:1.5", "flips",
+                           "mistake:abc", "mistake:0.1+stoc:3", "myopic:0", "equal:-0.1", "equal_abs", "skip_abs"}) {
     try {
       Teacher t(spec, 1);
       FAIL() << "accepted '" << spec << "'";

@@ -11,7 +11,7 @@
 //           the body (a changed byte anywhere is always detected)
 //   body    the build line (checkpoint_build()), the settings (checkpoint_settings(): key = value), then the state:
 //           round, rollout counter, next query id, elapsed seconds, the session's and the teacher's random
-//           streams, the ensemble's parameters, every label (both segments in full) in the order the learner took
+//           streams (and the returns of the segments the teacher saw), the ensemble's parameters, every label (both segments in full) in the order the learner took
 //           them, the query generator's trajectory buffer (newest first), every round's record, the oracle
 //           evaluation if done, the learner's own state (PreferenceLearner::save_state; empty for HSBC and BT).
 // The learner's training state (HSBC's packed batches and table of distinct states) is rebuilt from the labels; the
@@ -47,6 +47,8 @@ struct SessionCheckpoint {
   int64_t next_query_id = 0;
   double elapsed = 0;
   Rng::State rng{}, teacher_rng{};
+  double teacher_seen_sum = 0;                             // Teacher::seen_return_sum / seen_segments
+  int64_t teacher_seen = 0;
   int members = 0, input_dim = 0, hidden = 0, num_params = 0;
   std::vector<float> params;                               // members x num_params
   int batches = 0;

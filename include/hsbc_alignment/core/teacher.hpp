@@ -1,15 +1,27 @@
 #pragma once
 // Synthetic teachers. A teacher sees only the two segments of a query (their per-step true rewards come from the
 // task's ground-truth reward) and answers FIRST / SECOND / EQUAL / SKIP. Teachers are pipelines of stages,
-// written "stage[:param]+stage[:param]...", applied in order to each batch of queries:
-//   labellers (set the label):  oracle            the higher mean true reward wins
-//                               stoc:BETA         P(first) = sigmoid(BETA * (R0 - R1)) on segment mean rewards
-//                               myopic:GAMMA      compares sum_t GAMMA^(T-1-t) r_t (later steps weigh more)
-//   modifiers (change labels):  mistake:EPS       flips each FIRST/SECOND label with probability EPS
-//                               flips:E           flips exactly E of the batch's FIRST/SECOND labels (the paper's)
-//                               equal:DELTA       EQUAL when |R0 - R1| < DELTA (mean rewards)
-//                               skip:THRESH       SKIP when both mean rewards are below THRESH
-// A pipeline that starts with a modifier starts with oracle. Examples: "oracle", "flips:2", "stoc:5+mistake:0.2".
+// written "stage[:param]+stage[:param]...", applied in order to each batch of queries. The names are B-Pref's
+// (Lee et al. 2021, the paper's teachers): G is a segment's return, the sum of its true rewards.
+//   labellers (set the label):  oracle            the higher return wins
+//                               stoc:BETA         P(first) = sigmoid(BETA * (G0 - G1)) (B-Pref's "Stoc", BETA 1)
+//                               myopic:GAMMA      compares sum_t GAMMA^(T-1-t) r_t, later steps weigh more
+//                                                 (B-Pref's "Myopic", GAMMA 0.9)
+//                               stoc_mean:BETA    P(first) = sigmoid(BETA * (mean r0 - mean r1)): on mean rewards,
+//                                                 i.e. stoc with BETA / segment length (earlier versions' stoc)
+//   modifiers (change labels):  mistake:EPS       flips each FIRST/SECOND label with probability EPS (B-Pref's
+//                                                 "Mistake", EPS 0.1)
+//                               flips:E           flips exactly E of the batch's FIRST/SECOND labels (the paper's
+//                                                 error rates E / 10)
+//                               equal:EPS         EQUAL when |G0 - G1| < EPS * Gbar (B-Pref's "Equal", EPS 0.1)
+//                               skip:EPS          SKIP when both G0 and G1 <= EPS * Gbar (B-Pref's "Skip", EPS 0.1)
+//                               equal_abs:DELTA   EQUAL when |mean r0 - mean r1| < DELTA (earlier versions' equal)
+//                               skip_abs:THRESH   SKIP when both mean rewards are below THRESH (earlier versions' skip)
+// Gbar is the mean return of every segment the teacher has been asked about so far, this batch's included: B-Pref
+// scales its thresholds by the mean return of recent training episodes over a segment's length, which a teacher
+// that sees only queries estimates from their segments (query selection favours disagreement, so it is not quite
+// the episodes' mean). With negative returns Gbar is negative, and so are the thresholds, as in B-Pref.
+// A pipeline that starts with a modifier starts with oracle. Examples: "oracle", "flips:2", "stoc:1+mistake:0.1".
 #include <string>
 #include <vector>
 
@@ -31,13 +43,18 @@ class Teacher {
   std::vector<Answer> answer(const std::vector<Query>& batch);
   const std::string& spec() const { return spec_; }
   const std::vector<Stage>& stages() const { return stages_; }
-  /// The answer stream's state (checkpoints).
+  /// The answer stream's state and the segments seen so far (checkpoints).
   Rng& rng() { return rng_; }
+  double seen_return_sum() const { return seen_sum_; }
+  int64_t seen_segments() const { return seen_; }
+  void set_seen(double return_sum, int64_t segments) { seen_sum_ = return_sum, seen_ = segments; }
 
  private:
   std::string spec_;
   std::vector<Stage> stages_;
   Rng rng_;
+  double seen_sum_ = 0;  // returns of every segment asked about so far
+  int64_t seen_ = 0;     // ... and their number
 };
 
 }  // namespace hsbc
