@@ -11,6 +11,13 @@ if(HSBC_NATIVE)
   add_compile_options(-march=native)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# AddressSanitizer + UndefinedBehaviorSanitizer for every target (scripts/sanitize_tests.sh builds the core tests with
+# it in a workspace of its own): any report aborts the program, so a test that triggers one fails.
+option(HSBC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (tests: scripts/sanitize_tests.sh)" OFF)
+if(HSBC_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp std_msgs std_srvs sensor_msgs geometry_msgs visualization_msgs
   actionlib_msgs actionlib tf2_ros rosbag_storage rviz pluginlib message_generation)

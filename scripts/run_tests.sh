@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sets everything up, then runs every test: the core-dependency check, the gtest suites (no ROS master) and
-# any rostest suites, through catkin. Exits non-zero on any failure.
+# any rostest suites, through catkin, then the core's unit tests built with ASan and UBSan
+# (scripts/sanitize_tests.sh). Exits non-zero on any failure.
 set -uo pipefail
 ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # ROS tools start with "#!/usr/bin/env python3": make that Debian's python3 (which has rospy), not a pyenv one
@@ -17,5 +18,7 @@ if ! catkin_test_results "$WS/build/test_results" --verbose >"$WS/test_results.t
 tail -5 "$WS/test_results.txt"
 # a run that executed no test is a failure too
 if ! grep -qE "Summary: [1-9][0-9]* tests" "$WS/test_results.txt"; then echo "run_tests: no test ran"; fail=1; fi
+# the core's unit tests again, built with AddressSanitizer and UndefinedBehaviorSanitizer (a workspace of their own)
+"$ROOT/scripts/sanitize_tests.sh" units || fail=1
 if [ "$fail" -ne 0 ]; then echo "run_tests: FAILED (log: $WS/test.log)"; exit 1; fi
 echo "run_tests: all tests passed"

@@ -43,7 +43,7 @@ for entry in "$PKG"/* "$PKG"/.[!.]*; do  # links to entries that are gone
 done
 for entry in "$ROOT"/* "$ROOT"/.[!.]*; do
   name="$(basename "$entry")"
-  case "$name" in .catkin_ws | .git | sessions) continue ;; esac
+  case "$name" in .catkin_ws | .catkin_ws_sanitize | .git | sessions) continue ;; esac
   [ -e "$entry" ] || continue
   [ "$(readlink "$PKG/$name" 2>/dev/null)" = "$entry" ] || ln -sfn "$entry" "$PKG/$name"
 done
