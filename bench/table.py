@@ -17,6 +17,9 @@ row at a time:
   bench/table.py --task walker --errors 20 --methods hsbc-ref --seeds 1-5
   bench/table.py --task cartpole --methods hsbc-ref,hsbc-0.3,bt --seeds 1-10
   bench/table.py --task walker --report-only         # only rebuild the table from finished sessions
+  bench/table.py --task cartpole --teachers mistake:0.2,stoc:5,myopic:0.98 --methods hsbc-0.3 --seeds 1-5
+                                                      # the paper's B-Pref row: rows by teacher instead of error rate,
+                                                      # into <task>_bpref.md / .csv (first column: teacher)
 
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
 the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
@@ -44,6 +47,8 @@ EXE = os.path.join(ROOT, ".catkin_ws/devel/lib/hsbc_alignment/hsbc_session")
 # The paper's numbers (mean over 5 seeds, spec "Published results"); rounds (0 % / with errors) and default seeds.
 TASKS = {
     "cartpole": {"oracle": 148.6, "rounds": (31, 51), "seeds": "1-10",
+                 # the paper's B-Pref row (HSBC, its gamma 0.2 = the reference scripts' --err 2: our hsbc-0.3)
+                 "bpref": {"mistake:0.2": 122.6, "stoc:5": 93.6, "myopic:0.98": 127.0},
                  "hsbc": (137.8, 137.0, 130.7, 111.3), "bt": (143.3, 101.4, 52.3, 42.8),
                  "eval": "MPPI 512/25/0.75 on the ensemble mean, 200 steps"},
     "walker": {"oracle": 473.0, "rounds": (81, 121), "seeds": "1-5",
@@ -70,10 +75,13 @@ def seeds_arg(s):
 
 
 def method_settings(method, e):
-    """(method, gamma) of a table method at E false labels per 10; ValueError for an unknown name. A name without
-    "hsbc" is another registered learner (bt, or any added one: hsbc_session --learners), run without a gamma."""
+    """(method, gamma) of a table method at E false labels per 10 (e: an int) or with a teacher (e: its spec, then
+    hsbc-ref and hsbc-matched, which need E, are refused); ValueError for an unknown name. A name without "hsbc" is
+    another registered learner (bt, or any added one: hsbc_session --learners), run without a gamma."""
     if method and method != "hsbc" and not method.startswith("hsbc-") and method.replace("_", "").isalnum():
         return method, None
+    if method in ("hsbc-ref", "hsbc-matched") and not isinstance(e, int):
+        raise ValueError("%s needs an error rate (flips:E), not a teacher; use hsbc-<gamma>" % method)
     if method == "hsbc-ref":
         return "hsbc", (e + 1) / 10.0
     if method == "hsbc-matched":
@@ -100,17 +108,26 @@ def label(method):
     return "HSBC, gamma " + method[5:]
 
 
+def condition_dir(e):
+    """e<E> for flips:E; t-<spec> for a teacher (':' and '+' left out: mistake:0.2 -> t-mistake0.2)."""
+    return "e%d" % e if isinstance(e, int) else "t-" + e.replace(":", "").replace("+", "_")
+
+
+def condition_label(e):
+    return "%d %%" % (10 * e) if isinstance(e, int) else "`%s`" % e
+
+
 def session_dir(sessions, task, method, e, seed):
     kind, gamma = method_settings(method, e)
     name = kind if gamma is None else "hsbc_g%g" % gamma
-    return os.path.join(sessions, task, "%s_e%d" % (name, e), "seed%d" % seed)
+    return os.path.join(sessions, task, "%s_%s" % (name, condition_dir(e)), "seed%d" % seed)
 
 
 def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra):
     kind, gamma = method_settings(method, e)
-    rounds = TASKS[task]["rounds"][0 if e == 0 else 1]
+    rounds = TASKS[task]["rounds"][0 if e == 0 and isinstance(e, int) else 1]
     args = [exe, "--config", os.path.join(config_dir, "session.yaml"), "task=" + task, "method=" + kind,
-            "teacher=flips:%d" % e, "seed=%d" % seed, "rounds=%d" % rounds, "threads=%d" % threads,
+            "teacher=" + ("flips:%d" % e if isinstance(e, int) else e), "seed=%d" % seed, "rounds=%d" % rounds, "threads=%d" % threads,
             "output_dir=" + outdir, "resume=true"]
     if gamma is not None:
         args.append("gamma=%g" % gamma)
@@ -150,6 +167,8 @@ def main():
     ap.add_argument("--task", default="cartpole", choices=sorted(TASKS))
     ap.add_argument("--errors", default="0,10,20,30", help="error rates in %% (multiples of 10)")
     ap.add_argument("--methods", default="hsbc-ref,hsbc-0.3,bt")
+    ap.add_argument("--teachers", default="", help="rows by teacher instead of error rate: comma-separated teacher "
+                    "specs (e.g. mistake:0.2,stoc:5,myopic:0.98), written to <task>_bpref.md / .csv")
     ap.add_argument("--seeds", type=seeds_arg, default=None, help="e.g. 1-5 or 1,3 (default: cart-pole 1-10, walker 1-5)")
     ap.add_argument("--threads", type=int, default=2, help="threads per session")
     ap.add_argument("--jobs", type=int, default=1,
@@ -168,17 +187,21 @@ def main():
     a = ap.parse_args()
     spec = TASKS[a.task]
     seeds = a.seeds if a.seeds is not None else seeds_arg(spec["seeds"])
-    out = a.out or os.path.join(ROOT, "bench/results/%s_table.md" % a.task)
-    try:
-        errors = [int(x) // 10 for x in a.errors.split(",")]
-        if any(e < 0 or e > 9 for e in errors):
-            raise ValueError
-    except ValueError:
-        sys.exit("table: --errors takes percentages 0..90 in steps of 10, e.g. 0,10,20,30 (got '%s')" % a.errors)
+    by_teacher = bool(a.teachers)
+    out = a.out or os.path.join(ROOT, "bench/results/%s_%s.md" % (a.task, "bpref" if by_teacher else "table"))
+    if by_teacher:
+        errors = [t.strip() for t in a.teachers.split(",") if t.strip()]
+    else:
+        try:
+            errors = [int(x) // 10 for x in a.errors.split(",")]
+            if any(e < 0 or e > 9 for e in errors):
+                raise ValueError
+        except ValueError:
+            sys.exit("table: --errors takes percentages 0..90 in steps of 10, e.g. 0,10,20,30 (got '%s')" % a.errors)
     methods = a.methods.split(",")
     for m in methods:
         try:
-            method_settings(m, 0)
+            method_settings(m, errors[0] if by_teacher else 0)
         except ValueError as err:
             sys.exit("table: %s" % err)
     if a.jobs < 1:
@@ -191,13 +214,13 @@ def main():
 
     def run(item):
         m, e, s, outdir = item
-        print("running %s: %s, error %d%%, seed %d ..." % (a.task, label(m), 10 * e, s), flush=True)
+        print("running %s: %s, %s, seed %d ..." % (a.task, label(m), condition_label(e), s), flush=True)
         t0 = time.time()
         os.makedirs(outdir, exist_ok=True)
         with open(os.path.join(outdir, "session.log"), "a") as log:
             rc = subprocess.call(session_args(a.exe, a.config_dir, a.task, m, e, s, outdir, a.threads, a.set),
                                  stdout=log, stderr=subprocess.STDOUT, env=env)
-        print("  %s error %d%% seed %d: %s in %.0f s" % (label(m), 10 * e, s, "done" if rc == 0 else
+        print("  %s %s seed %d: %s in %.0f s" % (label(m), condition_label(e), s, "done" if rc == 0 else
                                                        "FAILED (rc %d)" % rc, time.time() - t0), flush=True)
         return rc, outdir
 
@@ -225,24 +248,29 @@ def main():
         r["_seed"] = s
         results.setdefault((m, e), []).append(r)
         final_eval = r["wall_seconds"] - st["t_round"] if st else None
-        seed_rows.append([10 * e, m, s, r["learned_return"], r["oracle_return"], r["fraction_of_oracle"], r["pearson"],
+        seed_rows.append([10 * e if isinstance(e, int) else e, m, s, r["learned_return"], r["oracle_return"], r["fraction_of_oracle"], r["pearson"],
                           r["wall_seconds"], r.get("threads", ""), st.get("t_rollout"), st.get("t_query"),
                           st.get("t_train"), final_eval, os.path.relpath(outdir, a.sessions)])
 
-    cmd = "bench/table.py --task %s --errors %s --methods %s --seeds %s%s" % (
-        a.task, a.errors, a.methods, ",".join(map(str, seeds)), "".join(" --set " + x for x in a.set))
+    cmd = "bench/table.py --task %s %s --methods %s --seeds %s%s" % (
+        a.task, "--teachers " + a.teachers if by_teacher else "--errors " + a.errors, a.methods,
+        ",".join(map(str, seeds)), "".join(" --set " + x for x in a.set))
+    teacher_line = ("Teacher: as named in each row (include/hsbc_alignment/core/teacher.hpp); %d rounds" %
+                    spec["rounds"][1]) if by_teacher else (
+        "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); %d rounds at 0 %%, %d otherwise" %
+        (spec["rounds"][0], spec["rounds"][1]))
     lines = ["# %s table (the paper's protocol) on this machine" % a.task.capitalize(), "",
              "report from commit %s, %s; sessions run by %s; %s, %s" % (
                  commit(ROOT), time.strftime("%Y-%m-%d", time.gmtime()), a.exe, machine_info.cpu(), platform.platform()),
              "",
-             "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); %d rounds at 0 %%, %d otherwise; final "
+             "%s; final "
              "evaluation: %s, ground-truth return; oracle: the same planner on the ground truth. Command: `%s`. "
              "Wall time per session with the threads it used (sessions run two at a time on 2 cores take about twice "
              "as long); stages: MPPI rollouts / training / final evaluation (learned + oracle), means over seeds." % (
-                 spec["rounds"][0], spec["rounds"][1], spec["eval"], cmd), "",
+                 teacher_line, spec["eval"], cmd), "",
              ] + ([a.note, ""] if a.note else []) + [
-             "| error | method | seeds | return (mean ± std) | per seed | oracle | fraction of oracle | paper | pearson "
-             "| wall per session (threads) | rollouts / train / final eval |",
+             "| %s | method | seeds | return (mean ± std) | per seed | oracle | fraction of oracle | paper | pearson "
+             "| wall per session (threads) | rollouts / train / final eval |" % ("teacher" if by_teacher else "error"),
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     csv_rows = []
     for e in errors:
@@ -264,14 +292,17 @@ def main():
                 ev = statistics.mean(r["wall_seconds"] - r["_stages"]["t_round"] for r in rs if r["_stages"])
                 stages = "%.0f / %.0f / %.0f s" % (statistics.mean(x["t_rollout"] for x in st),
                                                    statistics.mean(x["t_train"] for x in st), ev)
-            kind = "bt" if m == "bt" else "hsbc"
-            paper = spec[kind][e] if e < 4 and m in ("hsbc-ref", "bt") else None
+            if by_teacher:  # the paper's B-Pref row is HSBC at its gamma 0.2, i.e. our hsbc-0.3
+                paper = spec.get("bpref", {}).get(e) if m == "hsbc-0.3" else None
+            else:
+                kind = "bt" if m == "bt" else "hsbc"
+                paper = spec[kind][e] if e < 4 and m in ("hsbc-ref", "bt") else None
             paper_s = "%.1f (%.2f)" % (paper, paper / spec["oracle"]) if paper else "-"
             pm = statistics.mean(pear) if pear else None
-            lines.append("| %d %% | %s | %d | %.1f ± %.1f | %s | %.1f | %.3f | %s | %s | %.0f s (%s) | %s |" % (
-                10 * e, label(m), len(rs), mean, std, " ".join("%.0f" % x for x in ret), om, mean / om, paper_s,
+            lines.append("| %s | %s | %d | %.1f ± %.1f | %s | %.1f | %.3f | %s | %s | %.0f s (%s) | %s |" % (
+                condition_label(e), label(m), len(rs), mean, std, " ".join("%.0f" % x for x in ret), om, mean / om, paper_s,
                 fmt(pm, "%.2f"), statistics.mean(wall), "/".join(map(str, thr)), stages))
-            csv_rows.append([10 * e, m, len(rs), "%.3f" % mean, "%.3f" % std, "%.3f" % om, "%.4f" % (mean / om),
+            csv_rows.append([e if by_teacher else 10 * e, m, len(rs), "%.3f" % mean, "%.3f" % std, "%.3f" % om, "%.4f" % (mean / om),
                              "" if pm is None else "%.4f" % pm, "%.1f" % statistics.mean(wall)])
     text = "\n".join(lines) + "\n"
     os.makedirs(os.path.dirname(out), exist_ok=True)
@@ -280,15 +311,15 @@ def main():
     base = out[:-3] if out.endswith(".md") else out
     with open(base + ".csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_HEADER)
+        w.writerow((["teacher"] + CSV_HEADER[1:]) if by_teacher else CSV_HEADER)
         w.writerows(csv_rows)
     with open(base + "_seeds.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(SEED_HEADER)
+        w.writerow((["teacher"] + SEED_HEADER[1:]) if by_teacher else SEED_HEADER)
         w.writerows([["" if v is None else ("%.4f" % v if isinstance(v, float) else v) for v in row] for row in seed_rows])
     print(text)
     print("wrote %s, %s.csv, %s_seeds.csv" % (out, base, base))
-    if csv_rows:  # the table as fraction-of-oracle bars
+    if csv_rows and not by_teacher:  # the table as fraction-of-oracle bars
         rc = subprocess.call(["/usr/bin/python3", os.path.join(ROOT, "scripts/plot_session.py"), "--table", base + ".csv",
                               "-o", base + ".png"])
         if rc != 0:

@@ -40,13 +40,13 @@ Teacher::Teacher(const std::string& spec, uint64_t seed) : spec_(spec), rng_(mix
     if (st.kind == "oracle") {
       if (has) bad("oracle takes no parameter");
     } else if (st.kind == "stoc" || st.kind == "stoc_mean") {
-      need(st.kind == "stoc" ? 1.0 : 5.0);
+      need(5.0);
       if (st.param <= 0) bad(st.kind + ":BETA needs BETA > 0");
     } else if (st.kind == "myopic") {
-      need(0.9);
+      need(0.98);
       if (st.param <= 0 || st.param > 1) bad("myopic:GAMMA needs GAMMA in (0, 1]");
     } else if (st.kind == "mistake") {
-      need(0.1);
+      need(0.2);
       if (st.param < 0 || st.param > 1) bad("mistake:EPS needs EPS in [0, 1]");
     } else if (st.kind == "flips") {
       if (!has || st.param < 0 || st.param != std::floor(st.param)) bad("flips:E needs a whole number E >= 0");

@@ -2,19 +2,20 @@
 // Synthetic teachers. A teacher sees only the two segments of a query (their per-step true rewards come from the
 // task's ground-truth reward) and answers FIRST / SECOND / EQUAL / SKIP. Teachers are pipelines of stages,
 // written "stage[:param]+stage[:param]...", applied in order to each batch of queries. The names are B-Pref's
-// (Lee et al. 2021, the paper's teachers): G is a segment's return, the sum of its true rewards.
+// (Lee et al. 2021, the paper's teachers), a missing parameter the paper's setting: G is a segment's return, the
+// sum of its true rewards.
 //   labellers (set the label):  oracle            the higher return wins
-//                               stoc:BETA         P(first) = sigmoid(BETA * (G0 - G1)) (B-Pref's "Stoc", BETA 1)
+//                               stoc:BETA         P(first) = sigmoid(BETA * (G0 - G1)) (B-Pref's "Stoc"; 5)
 //                               myopic:GAMMA      compares sum_t GAMMA^(T-1-t) r_t, later steps weigh more
-//                                                 (B-Pref's "Myopic", GAMMA 0.9)
+//                                                 (B-Pref's "Myopic"; 0.98)
 //                               stoc_mean:BETA    P(first) = sigmoid(BETA * (mean r0 - mean r1)): on mean rewards,
 //                                                 i.e. stoc with BETA / segment length (earlier versions' stoc)
 //   modifiers (change labels):  mistake:EPS       flips each FIRST/SECOND label with probability EPS (B-Pref's
-//                                                 "Mistake", EPS 0.1)
+//                                                 "Mistake"; 0.2)
 //                               flips:E           flips exactly E of the batch's FIRST/SECOND labels (the paper's
 //                                                 error rates E / 10)
-//                               equal:EPS         EQUAL when |G0 - G1| < EPS * Gbar (B-Pref's "Equal", EPS 0.1)
-//                               skip:EPS          SKIP when both G0 and G1 <= EPS * Gbar (B-Pref's "Skip", EPS 0.1)
+//                               equal:EPS         EQUAL when |G0 - G1| < EPS * Gbar (B-Pref's "Equal"; 0.1)
+//                               skip:EPS          SKIP when both G0 and G1 <= EPS * Gbar (B-Pref's "Skip"; 0.1)
 //                               equal_abs:DELTA   EQUAL when |mean r0 - mean r1| < DELTA (earlier versions' equal)
 //                               skip_abs:THRESH   SKIP when both mean rewards are below THRESH (earlier versions' skip)
 // Gbar is the mean return of every segment the teacher has been asked about so far, this batch's included: B-Pref
