@@ -151,6 +151,7 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_bring_your_own_robot.cpp
     test/core/test_config.cpp
     test/core/test_preference_store.cpp
+    test/core/test_fuzz_readers.cpp
     test/core/test_main.cpp)
   target_link_libraries(test_core_units hsbc_config)
   target_compile_definitions(test_core_units PRIVATE HSBC_TEST_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/config"
