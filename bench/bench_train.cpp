@@ -307,10 +307,10 @@ int session_history(std::map<std::string, std::string>& a) {
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a{{"task", ""}, {"threads", "2"}, {"full", "1"}, {"out", ""},
-                                       {"patience", ""}, {"max_active", ""}, {"met", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"},
+                                       {"patience", ""}, {"check", ""}, {"min_progress", ""}, {"pairs", "10,100,510"},
                                        {"history", "session"}, {"config", ""}, {"seed", "1"}, {"gamma", ""}, {"variant", ""},
                                        {"save", ""}, {"from", ""}, {"eigen", "0"}};
-  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random|saved] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [max_active=A] [met=0|1] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [save=DIR] [from=DIR] [eigen=0|1] [out=FILE]")) return 2;
+  if (!hsbc_bench::parse_args(argc, argv, a, "hsbc_bench_train [history=session|random|saved] [config=FILE] [seed=S] [gamma=G] [task=NAME] [threads=N] [full=0|1] [patience=P] [check=C] [min_progress=F] [pairs=10,100,510] [variant=key:value,...] [save=DIR] [from=DIR] [eigen=0|1] [out=FILE]")) return 2;
   if (a["history"] != "session" && a["history"] != "random" && a["history"] != "saved") {
     std::cerr << "hsbc_bench_train: history must be session, random or saved, not '" << a["history"] << "'\n";
     return 2;
