@@ -21,6 +21,9 @@ row at a time:
                                                       # the paper's B-Pref row: rows by teacher instead of error rate,
                                                       # into <task>_bpref.md / .csv (first column: teacher)
 
+Finished sessions' summary.json and rounds.csv are also kept in bench/results/sessions/ (--keep), which git tracks:
+a new checkout counts them as finished, so a table built over several working sessions is not run twice.
+
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
 the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
 error,method,seeds,mean,std,oracle,fraction,pearson,wall_s; error in percent) and <task>_table_seeds.csv (one row
@@ -34,6 +37,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -182,6 +186,9 @@ def main():
     ap.add_argument("--note", default="", help="a paragraph for the table file, e.g. which builds ran which sessions")
     ap.add_argument("--sessions", default=os.path.join(ROOT, "bench/out"),
                     help="where sessions are kept (and reused), under <task>/")
+    ap.add_argument("--keep", default=os.path.join(ROOT, "bench/results/sessions"),
+                    help="finished sessions' summary.json and rounds.csv are copied here (tracked by git, small), and "
+                         "sessions found here count as finished, so a table goes on in a new checkout ('' : off)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a session override for every session, e.g. --set hsbc.mu=1.0 (use another --sessions)")
     a = ap.parse_args()
@@ -211,6 +218,19 @@ def main():
 
     todo = [(m, e, s, session_dir(a.sessions, a.task, m, e, s)) for e in errors for m in methods for s in seeds]
     env = dict(os.environ, HSBC_CONFIG_DIR=a.config_dir)
+    kept_files = ("summary.json", "rounds.csv")
+
+    def kept_dir(outdir):
+        return os.path.join(a.keep, os.path.relpath(outdir, a.sessions))
+
+    if a.keep:  # sessions finished in an earlier checkout
+        for item in todo:
+            k = kept_dir(item[3])
+            if not os.path.exists(os.path.join(item[3], "summary.json")) and os.path.exists(os.path.join(k, "summary.json")):
+                os.makedirs(item[3], exist_ok=True)
+                for name in kept_files:
+                    if os.path.exists(os.path.join(k, name)):
+                        shutil.copyfile(os.path.join(k, name), os.path.join(item[3], name))
 
     def run(item):
         m, e, s, outdir = item
@@ -241,6 +261,12 @@ def main():
         path = os.path.join(outdir, "summary.json")
         if not os.path.exists(path):
             continue
+        if a.keep:
+            k = kept_dir(outdir)
+            os.makedirs(k, exist_ok=True)
+            for name in kept_files:
+                if os.path.exists(os.path.join(outdir, name)):
+                    shutil.copyfile(os.path.join(outdir, name), os.path.join(k, name))
         with open(path) as f:
             r = json.load(f)
         st = stage_times(outdir) or {}
