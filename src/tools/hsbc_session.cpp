@@ -28,7 +28,8 @@ void usage() {
                "       hsbc_session --learners    (the methods, each with its settings: METHOD.KEY=VALUE)\n"
                "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
                "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
-               "  teachers: oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E +equal:DELTA +skip:THRESH\n";
+               "  teachers (B-Pref's, on segment returns): oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E\n"
+               "  +equal:EPS +skip:EPS (relative to the mean return seen); stoc_mean, equal_abs, skip_abs: on mean rewards\n";
 }
 std::string fmt_time(double s) {
   char b[32];
