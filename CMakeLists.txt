@@ -54,6 +54,7 @@ add_library(hsbc_core
   src/core/learners/hsbc_reference_trainer.cpp
   src/core/learners/hsbc_active_set_trainer.cpp
   src/core/learners/bt.cpp
+  src/core/learners/rime.cpp
   src/core/teacher.cpp
   src/core/query.cpp
   src/core/rollout_provider.cpp
@@ -145,6 +146,8 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_core_units
     test/core/test_reward_ensemble.cpp
     test/core/test_hsbc_rules.cpp
+    test/core/test_gamma_auto.cpp
+    test/core/test_rime.cpp
     test/core/test_teachers.cpp
     test/core/test_task.cpp
     test/core/test_declared_reward.cpp

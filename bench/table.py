@@ -6,10 +6,11 @@ Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batc
                 paper's tables were made with, so the like-for-like column (spec, "Our decisions" 5)
   hsbc-matched  HSBC with gamma = E / 10 (one vote stricter: no slack for the true reward)
   hsbc-<g>      HSBC with gamma g whatever the error, e.g. hsbc-0.3 (the default session's setting)
+  hsbc-auto     HSBC with gamma auto: each batch cut by the session's own estimate of the share of false labels
   bt            the Bradley-Terry ensemble ("PEBBLE")
   NAME          any other registered learner by its name (hsbc_session --learners), e.g. rime
 Rounds as the paper (cart-pole 31 at 0 % / 51; walker 81 / 121; humanoid 101 / 151). Each session writes
-<sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma> or bt), so one session serves every method
+<sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma>, hsbc_gauto or bt), so one session serves every method
 that names the same settings (hsbc-ref at 20 % is hsbc-0.3 at 20 %). Finished sessions are reused and unfinished
 ones continue from their checkpoint (hsbc_session resume=true), so the script can be stopped and run again, or run a
 row at a time:
@@ -90,6 +91,8 @@ def method_settings(method, e):
         return "hsbc", (e + 1) / 10.0
     if method == "hsbc-matched":
         return "hsbc", e / 10.0
+    if method == "hsbc-auto":
+        return "hsbc", "auto"
     if method.startswith("hsbc-"):
         try:
             g = float(method[5:])
@@ -97,7 +100,13 @@ def method_settings(method, e):
             g = -1.0
         if 0.0 <= g < 1.0:
             return "hsbc", g
-    raise ValueError("unknown method '%s' (hsbc-ref, hsbc-matched, hsbc-<gamma>, bt or another learner's name)" % method)
+    raise ValueError("unknown method '%s' (hsbc-ref, hsbc-matched, hsbc-auto, hsbc-<gamma>, bt or another learner's "
+                     "name)" % method)
+
+
+def gamma_text(gamma):
+    """A gamma as hsbc_session takes it: a number (shortest form) or auto."""
+    return gamma if isinstance(gamma, str) else "%g" % gamma
 
 
 def label(method):
@@ -105,6 +114,8 @@ def label(method):
         return "HSBC, reference threshold (gamma (E+1)/10)"
     if method == "hsbc-matched":
         return "HSBC, gamma E/10"
+    if method == "hsbc-auto":
+        return "HSBC, gamma auto"
     if method == "bt":
         return "BT (PEBBLE)"
     if not method.startswith("hsbc-"):
@@ -123,7 +134,7 @@ def condition_label(e):
 
 def session_dir(sessions, task, method, e, seed):
     kind, gamma = method_settings(method, e)
-    name = kind if gamma is None else "hsbc_g%g" % gamma
+    name = kind if gamma is None else "hsbc_g%s" % gamma_text(gamma)
     return os.path.join(sessions, task, "%s_%s" % (name, condition_dir(e)), "seed%d" % seed)
 
 
@@ -134,7 +145,7 @@ def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra)
             "teacher=" + ("flips:%d" % e if isinstance(e, int) else e), "seed=%d" % seed, "rounds=%d" % rounds, "threads=%d" % threads,
             "output_dir=" + outdir, "resume=true"]
     if gamma is not None:
-        args.append("gamma=%g" % gamma)
+        args.append("gamma=" + gamma_text(gamma))
     return args + list(extra)
 
 

@@ -1,11 +1,12 @@
 # The default session of hsbc_session (the README's main job): cartpole, HSBC with gamma 0.3, a teacher that
 # flips exactly 2 of every 10 labels (20 % false labels), the spec's reference settings. gamma 0.3 leaves the true
-# reward one vote of slack per batch of 10 (gamma 0.2, "matched", leaves none): 0.91 of the oracle against 0.77 over
-# 5 seeds, and faster (the README's results). Rule: gamma at least one vote above the expected error rate.
+# reward one vote of slack per batch of 10 over the teacher's 2 false labels (set gamma at least one vote above the
+# share of false labels you expect, or let the learner estimate it: gamma: auto).
 task: cartpole            # a name under config/tasks/ or a path to a task YAML
 method: hsbc              # a learner: hsbc | bt (hsbc_session --learners)
 teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp; none: people (or a node) answer
-gamma: 0.3               # a member may disagree with N - floor((1 - gamma) N) labels of each batch
+gamma: 0.3               # a member may disagree with N - floor((1 - gamma) N) labels of each batch; auto: HSBC
+                         # estimates the share of false labels and cuts every batch by it (README, "gamma auto")
 seed: 1
 rounds: 51
 threads: 2

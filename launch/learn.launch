@@ -12,7 +12,7 @@
   <arg name="teacher" default="flips:2"/>
   <arg name="teacher_delay" default="0"/>
   <arg name="teacher_limit" default="0"/>  <!-- the teacher answers only the first this many queries (0: all) -->
-  <arg name="gamma" default="0.3"/>
+  <arg name="gamma" default="0.3" doc="HSBC's cut: a member may disagree with N - floor((1 - gamma) N) labels of a batch; auto: estimated from the labels"/>
   <arg name="seed" default="1"/>
   <arg name="rounds" default="51"/>
   <arg name="threads" default="2"/>

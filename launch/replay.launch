@@ -8,7 +8,7 @@
   <arg name="dataset"/>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
-  <arg name="gamma" default="0.3"/>
+  <arg name="gamma" default="0.3" doc="HSBC's cut: a member may disagree with N - floor((1 - gamma) N) labels of a batch; auto: estimated from the labels"/>
   <arg name="seed" default="1"/>
   <arg name="threads" default="2"/>
   <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_replay)"/>

@@ -259,7 +259,13 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   }
   r.get("method", c.method);
   r.get("teacher", c.teacher);
-  r.get("gamma", c.gamma);
+  {  // gamma: a number, or auto
+    const YAML::Node g = r.child("gamma");
+    if (g && g.IsScalar() && g.Scalar() == "auto")
+      c.gamma_auto = true;
+    else
+      r.get("gamma", c.gamma);
+  }
   r.get("seed", c.seed);
   r.get("rounds", c.rounds);
   r.get("threads", c.threads);

@@ -163,7 +163,7 @@ void visit(IO& io, RoundRecord& r) {
   io(r.fallback), io(r.asked), io(r.answered), io(r.skipped), io(r.equal), io(r.false_labels), io(r.total_labels);
   io(r.survivors), io(r.densified), io(r.train_steps), io(r.loss), io(r.mean_disagreement), io(r.label_agreement);
   io(r.t_rollout), io(r.t_query), io(r.t_train), io(r.t_eval), io(r.t_round), io(r.eta_seconds), io(r.eval_return);
-  io(r.eval_pearson), io(r.eval_learned_reward);
+  io(r.eval_pearson), io(r.eval_learned_reward), io(r.gamma), io(r.noise_estimate), io(r.noise_upper);
 }
 template <class IO>
 void visit(IO& io, EvalResult& e) {
@@ -239,7 +239,7 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task) {
   add("task.beta", g17(t.beta)), add("task.bt_temperature", g17(t.bt_temperature)), add("task.eta", g17(t.eta));
   add("task.random_rounds", std::to_string(t.random_rounds));
   add("task.segment_pairs_per_traj", std::to_string(t.segment_pairs_per_traj));
-  add("method", c.method), add("teacher", c.teacher), add("gamma", g17(c.gamma)), add("seed", std::to_string(c.seed));
+  add("method", c.method), add("teacher", c.teacher), add("gamma", c.gamma_auto ? "auto" : g17(c.gamma)), add("seed", std::to_string(c.seed));
   add("rounds", std::to_string(c.rounds)), add("members", std::to_string(c.members));
   add("batch_size", std::to_string(c.batch_size)), add("buffer_size", std::to_string(c.buffer_size));
   add("max_rollouts_per_round", std::to_string(c.max_rollouts_per_round));

@@ -43,6 +43,9 @@ void check_segments(const LabeledQuery& l, int input_dim) {
                                 std::to_string(input_dim));
   if (a.cols() != b.cols() || a.cols() < 1)
     throw std::invalid_argument("query " + std::to_string(l.query.id) + ": segments must be non-empty and of equal length");
+  if (!a.allFinite() || !b.allFinite())
+    throw std::invalid_argument("query " + std::to_string(l.query.id) + ": a feature of the " +
+                                (a.allFinite() ? "second" : "first") + " segment is not finite (NaN or infinite)");
 }
 
 }  // namespace learner_math
@@ -67,6 +70,18 @@ double PreferenceLearner::label_agreement() const {
     ++total;
   }
   return total ? static_cast<double>(agree) / total : 1.0;
+}
+
+void PreferenceLearner::store_batch(const std::vector<LabeledQuery>& batch, int input_dim) {
+  for (const auto& l : batch) {
+    if (l.answer == Answer::kSkip) throw std::invalid_argument("batch: SKIP answers never enter a batch");
+    learner_math::check_segments(l, input_dim);
+  }
+  for (const auto& l : batch) {
+    labels_.push_back(l);
+    labels_.back().batch = batches_;
+  }
+  ++batches_;
 }
 
 void PreferenceLearner::load_state(const std::string& bytes) {
@@ -217,14 +232,16 @@ std::vector<std::string> learner_names() {
   return out;
 }
 
+std::string learner_list() {
+  std::string names;
+  for (const auto& n : learner_names()) names += (names.empty() ? "" : ", ") + n;
+  return names;
+}
+
 std::unique_ptr<LearnerSettings> learner_settings(const std::string& method,
                                                   const std::map<std::string, std::string>& params) {
   const LearnerRegistration* r = find_learner(method);
-  if (!r) {
-    std::string names;
-    for (const auto& n : learner_names()) names += (names.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("method: unknown method '" + method + "' (registered: " + names + ")");
-  }
+  if (!r) throw std::invalid_argument("method: unknown method '" + method + "' (registered: " + learner_list() + ")");
   auto s = r->defaults();
   LearnerParams p(method);
   s->bind(p);

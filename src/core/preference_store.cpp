@@ -80,7 +80,7 @@ bool get_segment(std::istringstream& is, Segment& s) {
   for (int t = 0; t < L; ++t)
     for (int i = 0; i < d; ++i) {
       double v;
-      if (!(is >> v)) return false;
+      if (!(is >> v) || !std::isfinite(static_cast<float>(v))) return false;  // a feature must be a finite float
       s.features(i, t) = static_cast<float>(v);
     }
   s.true_reward.resize(L);
@@ -297,6 +297,9 @@ PreferenceStore::Result PreferenceStore::submit(const std::vector<Query>& querie
     if (q.first.length() < 1 || q.second.length() < 1) return {false, who + ": empty segment"};
     if (q.first.features.rows() != q.second.features.rows() || q.first.length() != q.second.length())
       return {false, who + ": the two segments differ in shape"};
+    if (!q.first.features.allFinite() || !q.second.features.allFinite())
+      return {false, who + ": a feature of the " + (q.first.features.allFinite() ? "second" : "first") +
+                         " segment is not finite (NaN or infinite)"};
     if (!(ttl >= 0) || !std::isfinite(ttl)) return {false, "ttl must be >= 0 (0: never expires)"};
     fresh.push_back(&q);
   }

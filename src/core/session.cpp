@@ -61,7 +61,7 @@ void SessionConfig::validate() const {
   if (!find_learner(method)) learner_settings(method);  // throws "method: unknown method 'x' (registered: ...)"
   if (members < 2) bad("members", "must be >= 2 (M)");
   if (batch_size < 1) bad("batch_size", "must be >= 1 (N)");
-  if (!(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1)");
+  if (!gamma_auto && !(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1) or auto");
   if (rounds < 1) bad("rounds", "must be >= 1");
   if (threads < 1) bad("threads", "must be >= 1");
   if (buffer_size < 1) bad("buffer_size", "must be >= 1");
@@ -73,12 +73,10 @@ void SessionConfig::validate() const {
   if (noise_start < 0 || noise_decay < 0 || noise_floor < 0) bad("noise", "start, decay and floor must be >= 0");
   if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
   for (const auto& section : learner_params) {
-    if (!find_learner(section.first)) {
-      std::string names;
-      for (const auto& n : learner_names()) names += (names.empty() ? "" : ", ") + n;
-      bad(section.first, "not a registered learner's settings section (registered: " + names + ")");
-    }
-    learner_settings(section.first, section.second)->validate(learner_context());  // "SECTION.KEY: ..."
+    if (!find_learner(section.first))
+      bad(section.first, "not a registered learner's settings section (registered: " + learner_list() + ")");
+    if (section.first != method)  // the method's own section is validated below
+      learner_settings(section.first, section.second)->validate(learner_context());  // "SECTION.KEY: ..."
   }
   learner_settings(method, method_params())->validate(learner_context());
 }
@@ -93,6 +91,7 @@ LearnerContext SessionConfig::learner_context() const {
   LearnerContext c;
   c.members = members;
   c.gamma = gamma;
+  c.gamma_auto = gamma_auto;
   c.task = &task;
   c.seed = seed;
   return c;
@@ -141,7 +140,8 @@ uint64_t Session::teacher_seed(uint64_t session_seed) { return mix_seed(session_
 std::string Session::csv_header() {
   return "round,random_policy,rollouts,unstable_rollouts,dropped_samples,candidates,fallback,asked,answered,skipped,"
          "equal,false_labels,total_labels,survivors,densified,train_steps,loss,mean_disagreement,label_agreement,"
-         "t_rollout,t_query,t_train,t_eval,t_round,eval_return,eval_pearson,eval_learned_reward";
+         "t_rollout,t_query,t_train,t_eval,t_round,eval_return,eval_pearson,eval_learned_reward,gamma,noise_estimate,"
+         "noise_upper";
 }
 
 std::string Session::labels_csv_header() {
@@ -166,7 +166,8 @@ std::string Session::csv_row(const RoundRecord& r) {
      << r.train_steps << ',' << num(r.loss) << ',' << num(r.mean_disagreement) << ',' << num(r.label_agreement) << ','
      << num(r.t_rollout) << ',' << num(r.t_query) << ',' << num(r.t_train) << ',' << num(r.t_eval) << ','
      << num(r.t_round) << ',' << csv_num(r.eval_return) << ',' << csv_num(r.eval_pearson) << ','
-     << csv_num(r.eval_learned_reward);
+     << csv_num(r.eval_learned_reward) << ',' << csv_num(r.gamma) << ',' << csv_num(r.noise_estimate) << ','
+     << csv_num(r.noise_upper);
   return os.str();
 }
 
@@ -334,6 +335,9 @@ RoundRecord Session::end_round() {
   rec.densified = us.densified;
   rec.train_steps = us.steps_run;
   rec.loss = us.loss;
+  rec.gamma = us.gamma;
+  rec.noise_estimate = us.noise_estimate;
+  rec.noise_upper = us.noise_upper;
   rec.label_agreement = learner_->label_agreement();
   rec.total_labels = static_cast<int>(learner_->labels().size());
   ++round_;
@@ -464,6 +468,11 @@ SessionSummary Session::finish() {
     s.fraction_of_oracle = o.mean_return != 0 ? e.mean_return / o.mean_return : std::numeric_limits<double>::quiet_NaN();
   }
   s.final_survivors = learner_->final_survivors();
+  for (auto it = records_.rbegin(); it != records_.rend(); ++it)
+    if (std::isfinite(it->gamma)) {
+      s.final_gamma = it->gamma;
+      break;
+    }
   s.wall_seconds = elapsed_ + seconds_since(t0);  // every round (answer waits included) and this evaluation
   write_outputs(s);
   return s;
@@ -488,7 +497,8 @@ void Session::write_outputs(const SessionSummary& s) {
      << "  \"teacher\": " << json_str(cfg_.teacher) << ",\n"
      << "  \"answerers\": [" << answerers << "],\n"
      << "  \"ground_truth\": " << (s.ground_truth ? "true" : "false") << ",\n"
-     << "  \"gamma\": " << json_num(cfg_.gamma) << ",\n"
+     << "  \"gamma\": " << (cfg_.gamma_auto ? json_str("auto") : json_num(cfg_.gamma)) << ",\n"
+     << "  \"final_gamma\": " << json_num(s.final_gamma) << ",\n"
      << "  \"seed\": " << cfg_.seed << ",\n"
      << "  \"threads\": " << cfg_.threads << ",\n"
      << "  \"members\": " << cfg_.members << ",\n"

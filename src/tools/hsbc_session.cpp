@@ -28,6 +28,7 @@ void usage() {
                "       hsbc_session --learners    (the methods, each with its settings: METHOD.KEY=VALUE)\n"
                "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
                "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
+               "  gamma=auto: HSBC cuts by its own estimate of the share of false labels (src/core/learners/gamma_auto.md)\n"
                "  teachers (B-Pref's, on segment returns): oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E\n"
                "  +equal:EPS +skip:EPS (relative to the mean return seen); stoc_mean, equal_abs, skip_abs: on mean rewards\n";
 }
@@ -97,15 +98,21 @@ int main(int argc, char** argv) {
       owned = std::make_unique<hsbc::Session>(cfg);
     }
     hsbc::Session& session = *owned;
-    std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%.3g seed=%llu rounds=%d threads=%d M=%d N=%d\n",
-                cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma,
+    char gamma[32];
+    std::snprintf(gamma, sizeof gamma, "%.3g", cfg.gamma);
+    std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%s seed=%llu rounds=%d threads=%d M=%d N=%d\n",
+                cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma_auto ? "auto" : gamma,
                 static_cast<unsigned long long>(cfg.seed), cfg.rounds, cfg.threads, cfg.members, cfg.batch_size);
     std::fflush(stdout);
     auto on_round = [&](const hsbc::RoundRecord& r) {
-      std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %s) survivors %2d/%d disagree %.2f "
+      char est[96] = "";
+      if (std::isfinite(r.noise_estimate))
+        std::snprintf(est, sizeof est, " gamma %.2f (false-label share %.3f, bound %.3f)", r.gamma, r.noise_estimate,
+                      r.noise_upper);
+      std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %s) survivors %2d/%d%s disagree %.2f "
                   "agree %.3f | rollouts %d (%.1fs) query %.2fs train %.2fs (%d steps)%s | eta %s\n",
                   r.round + 1, cfg.rounds, r.random_policy ? "rand" : "mppi", r.answered, r.total_labels, r.skipped,
-                  r.false_labels >= 0 ? std::to_string(r.false_labels).c_str() : "-", r.survivors, cfg.members, r.mean_disagreement, r.label_agreement, r.rollouts,
+                  r.false_labels >= 0 ? std::to_string(r.false_labels).c_str() : "-", r.survivors, cfg.members, est, r.mean_disagreement, r.label_agreement, r.rollouts,
                   r.t_rollout, r.t_query, r.t_train, r.train_steps,
                   std::isfinite(r.eval_return) ? (" eval " + std::to_string(r.eval_return)).c_str() : "",
                   fmt_time(r.eta_seconds).c_str());

@@ -96,12 +96,15 @@ void expect_refused(const SessionConfig& cfg, const std::string& why_part, const
 }  // namespace
 
 TEST(Checkpoint, ResumedSessionsEndAsTheUninterruptedOneBitForBit) {
-  for (const std::string method : {"hsbc", "bt"}) {
+  for (const std::string method : {"hsbc", "bt", "hsbc_auto", "rime"}) {
     SCOPED_TRACE(method);
     // evaluated every 2 rounds; BT over 5 rounds with another teacher, whose EQUAL threshold follows the returns it
-    // has seen (teacher state that a resume must restore)
-    const std::vector<std::string> m{"method=" + method, method == "bt" ? "teacher=mistake:0.2+equal:0.1" : "teacher=flips:2",
-                                     method == "bt" ? "rounds=5" : "rounds=6", "eval_every=2"};
+    // has seen (teacher state that a resume must restore); HSBC with gamma auto, whose probe and estimate are the
+    // learner's own state, and RIME, whose trust statistics are
+    std::vector<std::string> m{method == "hsbc_auto" ? "method=hsbc" : "method=" + method,
+                               method == "bt" ? "teacher=mistake:0.2+equal:0.1" : "teacher=flips:2",
+                               method == "bt" ? "rounds=5" : "rounds=6", "eval_every=2"};
+    if (method == "hsbc_auto") m.push_back("gamma=auto");
     const SessionConfig a = small(tmpdir("a" + method), m);
     SessionSummary sa, sb, sc;
     const std::vector<float> pa = run_with_stops(a, {}, &sa);

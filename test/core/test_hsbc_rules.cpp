@@ -2,35 +2,21 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <limits>
 
 #include "hsbc_alignment/core/learners/bt.hpp"
 #include "hsbc_alignment/core/learners/hsbc.hpp"
 #include "hsbc_alignment/core/query.hpp"
+#include "ensemble_testing.hpp"
 
 using namespace hsbc;
 
 namespace {
 constexpr int kD = 3, kH = 4, kL = 5;
 
-// Member m computes r(x) = tanh(relu(sign * x0)): zero everywhere but one path through the network.
-void set_member(RewardEnsemble& e, int m, float sign) {
-  const int h = e.hidden(), d = e.input_dim();
-  float* p = e.params(m);
-  std::fill(p, p + e.num_params(), 0.f);
-  const int w1 = 0, w2 = h * d + h, w3 = w2 + h * h + h, w4 = w3 + h * h + h;
-  p[w1] = sign;
-  p[w2] = 1.f;
-  p[w3] = 1.f;
-  p[w4] = 1.f;
-}
+using hsbc_test::set_member;
 
-Segment seg(float x0) {
-  Segment s;
-  s.features = MatrixXf::Zero(kD, kL);
-  s.features.row(0).setConstant(x0);
-  s.true_reward.assign(kL, 0.0);
-  return s;
-}
+Segment seg(float x0) { return hsbc_test::constant_segment(kD, kL, x0); }
 
 // first has x0 = +1, second x0 = -1: a "+" member prefers first, a "-" member prefers second.
 LabeledQuery labeled(Answer a, int64_t id) {
@@ -152,6 +138,26 @@ TEST(CutRule, TiesAreStoredButNeverCutAndSkipsAreRefused) {
   std::vector<LabeledQuery> skip{labeled(Answer::kSkip, 100)};
   EXPECT_THROW(l.add_batch(skip), std::invalid_argument);
   EXPECT_EQ(l.labels().size(), 4u);  // nothing of the refused batch was stored
+}
+
+TEST(CutRule, SegmentsWithAFeatureThatIsNotFiniteAreRefusedByEveryLearner) {
+  for (const std::string method : {"hsbc", "bt", "rime"}) {
+    SCOPED_TRACE(method);
+    LearnerContext c;
+    c.input_dim = kD;
+    c.members = 2;
+    auto l = learner_settings(method)->make(c);
+    auto b = batch(3, 1);
+    b[2].query.first.features(1, 3) = std::numeric_limits<float>::quiet_NaN();
+    try {
+      l->add_batch(b);
+      ADD_FAILURE() << "a NaN feature was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("query 2: a feature of the first segment is not finite"), std::string::npos)
+          << e.what();
+    }
+    EXPECT_TRUE(l->labels().empty());  // nothing of the refused batch was stored
+  }
 }
 
 TEST(Densify, TilesSurvivorsInOrderAndPerturbsOnlyTheCopies) {

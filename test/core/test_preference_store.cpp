@@ -1,6 +1,8 @@
 // The preference dataset and pending book: every accepted answer is on disk when acknowledged, bad answers change
 // nothing, a reopened dataset gives back its pending queries, values round-trip exactly, a torn last line is survived.
 #include <gtest/gtest.h>
+
+#include <limits>
 #include <unistd.h>
 
 #include <cstdio>
@@ -115,6 +117,15 @@ TEST(PreferenceStore, BadAnswersAreRefusedWithAMessageAndRecordNothing) {
   // a duplicate id is refused as a whole
   EXPECT_FALSE(s.submit({random_query(8, rng), random_query(6, rng)}, 1, 3, 0).ok);
   EXPECT_EQ(f.text(), before);
+  // a query with a feature that is not finite is refused as a whole too, naming the query and the segment
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    Query q = random_query(9, rng);
+    q.second.features(0, 1) = bad;
+    const auto r = s.submit({random_query(8, rng), q}, 1, 3, 0);
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("query 9: a feature of the second segment is not finite"), std::string::npos) << r.message;
+    EXPECT_EQ(f.text(), before);
+  }
   // expiry: the query leaves the book, an answer to it is refused, and it may be asked again under its id
   EXPECT_TRUE(s.expire(5.0).empty());
   const auto gone = s.expire(10.5);

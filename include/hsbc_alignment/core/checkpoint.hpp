@@ -13,10 +13,12 @@
 //           round, rollout counter, next query id, elapsed seconds, the session's and the teacher's random
 //           streams (and the returns of the segments the teacher saw), the ensemble's parameters, every label (both segments in full) in the order the learner took
 //           them, the query generator's trajectory buffer (newest first), every round's record, the oracle
-//           evaluation if done, the learner's own state (PreferenceLearner::save_state; empty for HSBC and BT).
+//           evaluation if done, the learner's own state (PreferenceLearner::save_state; empty for BT and for HSBC
+//           with a number for gamma).
 // The learner's training state (HSBC's packed batches and table of distinct states) is rebuilt from the labels; the
 // random streams of HSBC and BT are derived from (seed, round), so they keep nothing else between rounds.
 // Version 2: learners as plug-ins (their settings under their own names, e.g. hsbc.trainer; the learner's state).
+// Version 3: gamma auto (every round's gamma in force and noise estimate; HSBC's probes as the learner's state).
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -28,7 +30,7 @@
 
 namespace hsbc {
 
-constexpr uint32_t kCheckpointVersion = 2;
+constexpr uint32_t kCheckpointVersion = 3;
 
 /// A checkpoint refused, with the reason: not a checkpoint, another format version, another build, other
 /// settings (naming each), truncated, corrupted (checksum), malformed.

@@ -14,6 +14,7 @@
 // its settings are checked, listed by `hsbc_session --learners` and compared by checkpoints, and the session saves
 // and restores whatever save_state() returns, so resumes stay exact.
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <string>
@@ -35,6 +36,12 @@ struct UpdateStats {
   int survivors = 0;            // members meeting every cut (HSBC) / members (BT)
   bool densified = false;
   double train_seconds = 0;
+  /// HSBC: the gamma in force (gamma auto: allowed misfits / labels of the latest batch, which changes with the
+  /// estimate); NaN for learners without a cut.
+  double gamma = std::numeric_limits<double>::quiet_NaN();
+  /// HSBC gamma auto: the estimated share of false labels and its upper bound (noise_probe.hpp); NaN otherwise.
+  double noise_estimate = std::numeric_limits<double>::quiet_NaN();
+  double noise_upper = std::numeric_limits<double>::quiet_NaN();
 };
 
 class PreferenceLearner {
@@ -65,17 +72,22 @@ class PreferenceLearner {
   int batches() const { return batches_; }
 
  protected:
+  /// For learners that keep every answer of a batch as one batch (BT, RIME): refuses SKIP answers and segments of
+  /// the wrong shape or with a feature that is not finite (std::invalid_argument naming the query, nothing stored),
+  /// then appends the labels with .batch = batches_ and counts the batch.
+  void store_batch(const std::vector<LabeledQuery>& batch, int input_dim);
   std::vector<LabeledQuery> labels_;
   int batches_ = 0;
 };
 
 /// What the session gives every learner: the reward input size, the ensemble size M, the session's gamma (a user
-/// setting of the session, which HSBC's cut takes), the task (e.g. its beta and bt_temperature), the session's
-/// seed and its thread pool.
+/// setting of the session, which HSBC's cut takes: a number, or auto), the task (e.g. its beta and
+/// bt_temperature), the session's seed and its thread pool.
 struct LearnerContext {
   int input_dim = 0;
   int members = 16;
   double gamma = 0.3;
+  bool gamma_auto = false;      // gamma: auto (then gamma is unused)
   const TaskSpec* task = nullptr;
   uint64_t seed = 1;
   std::shared_ptr<ThreadPool> pool;
@@ -141,6 +153,8 @@ bool register_learner(LearnerRegistration r);
 const LearnerRegistration* find_learner(const std::string& name);
 /// Registered names, sorted.
 std::vector<std::string> learner_names();
+/// The same, joined by ", " (for messages).
+std::string learner_list();
 /// A method's settings: its defaults with `params` (key -> text, keys without the section) applied.
 /// std::invalid_argument "method: unknown method 'x' (registered: bt, hsbc)" or "SECTION.KEY: ..." (not yet
 /// validated against a context: LearnerSettings::validate does that).

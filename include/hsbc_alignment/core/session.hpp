@@ -26,7 +26,10 @@ struct SessionConfig {
   /// The session's own synthetic teacher (teacher.hpp), which needs the task's ground-truth reward; "none": every
   /// answer comes from outside (people, a teacher node, a replayed dataset) through give_answer / replay_round.
   std::string teacher = "flips:2";
-  double gamma = 0.3;
+  double gamma = 0.3;                 // HSBC's cut: V >= floor((1 - gamma) N)
+  /// gamma: auto. HSBC cuts by a held-out estimate of the share of false labels instead (gamma_auto.md); gamma is
+  /// then unused.
+  bool gamma_auto = false;
   uint64_t seed = 1;
   int rounds = 51;
   int threads = 2;
@@ -75,6 +78,9 @@ struct RoundRecord {
   double eval_return = std::numeric_limits<double>::quiet_NaN();   // ground truth; NaN when not evaluated or none
   double eval_pearson = std::numeric_limits<double>::quiet_NaN();
   double eval_learned_reward = std::numeric_limits<double>::quiet_NaN();  // the same rollout's return, learned reward
+  double gamma = std::numeric_limits<double>::quiet_NaN();           // HSBC: the gamma in force this round
+  double noise_estimate = std::numeric_limits<double>::quiet_NaN();  // gamma auto: estimated share of false labels
+  double noise_upper = std::numeric_limits<double>::quiet_NaN();     // gamma auto: its upper bound
 };
 
 struct SessionSummary {
@@ -88,6 +94,7 @@ struct SessionSummary {
   double fraction_of_oracle = std::numeric_limits<double>::quiet_NaN();
   double wall_seconds = 0;
   int final_survivors = 0;
+  double final_gamma = std::numeric_limits<double>::quiet_NaN();  // HSBC: the gamma in force after the last round
 };
 
 struct SessionCheckpoint;  // checkpoint.hpp

@@ -1,6 +1,7 @@
 // The Bradley-Terry ensemble and its registration.
 #include "hsbc_alignment/core/learners/bt.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "hsbc_alignment/core/learner_math.hpp"
@@ -52,17 +53,54 @@ BtLearner::BtLearner(int input_dim, const BtSettings& s, uint64_t seed, std::sha
 }
 
 void BtLearner::add_batch(const std::vector<LabeledQuery>& batch) {
-  for (const auto& l : batch) {
-    if (l.answer == Answer::kSkip) throw std::invalid_argument("batch: SKIP answers never enter a batch");
-    check_segments(l, ensemble_.input_dim());
-  }
-  for (const auto& l : batch) {
-    labels_.push_back(l);
-    labels_.back().batch = batches_;
-    usable_.push_back(static_cast<int>(labels_.size()) - 1);
-  }
-  ++batches_;
+  const size_t first = labels_.size();
+  store_batch(batch, ensemble_.input_dim());
+  for (size_t i = first; i < labels_.size(); ++i) usable_.push_back(static_cast<int>(i));
 }
+
+double fit_bradley_terry(RewardEnsemble& e, int m, const std::vector<BtSample>& samples, const BtFit& f, Rng& rng) {
+  const int n = static_cast<int>(samples.size());
+  if (n == 0) return 0;
+  const int B = std::min(n, f.minibatch);
+  const int P = e.num_params();
+  Adam adam(P, f.lr, f.weight_decay);
+  AlignedFloats grad(P);
+  std::vector<float> diff;
+  MlpWorkspace ws;
+  std::vector<BtSample> pick(samples);
+  const int L = samples[0].label->query.first.length();
+  MatrixXf x(e.input_dim(), static_cast<Eigen::Index>(2 * B) * L);
+  Eigen::Matrix<float, 1, Eigen::Dynamic> dout(1, x.cols());
+  double loss = 0;
+  for (int step = 0; step < f.steps; ++step) {
+    if (B < n) {  // a fresh random minibatch without replacement
+      for (int i = 0; i < B; ++i) std::swap(pick[i], pick[i + static_cast<int>(rng.below(n - i))]);
+    }
+    for (int j = 0; j < B; ++j) {
+      const auto& q = pick[j].label->query;
+      if (q.first.length() != L) throw std::invalid_argument("bt: every segment must have the same length");
+      x.middleCols(static_cast<Eigen::Index>(2 * j) * L, L) = q.first.features;
+      x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = q.second.features;
+    }
+    e.forward(m, x, ws);
+    pair_differences(ws.out, B, L, diff);
+    std::fill(grad.begin(), grad.end(), 0.f);
+    loss = 0;
+    for (int j = 0; j < B; ++j) {
+      const double y = pick[j].target;
+      const double z = f.temperature * diff[j];
+      loss -= (y * log_sigmoid(z) + (1 - y) * log_sigmoid(-z)) / B;
+      const float per = static_cast<float>(f.temperature * (sigmoid(z) - y) / B / L);
+      dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
+      dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
+    }
+    e.backward(m, x, dout, ws, grad.data());
+    adam.step(e.params(m), grad.data());
+  }
+  return loss;
+}
+
+double bt_target(Answer a) { return a == Answer::kFirst ? 1.0 : a == Answer::kSecond ? 0.0 : 0.5; }
 
 UpdateStats BtLearner::update(int round) {
   UpdateStats st;
@@ -70,49 +108,13 @@ UpdateStats BtLearner::update(int round) {
   const int M = ensemble_.members();
   st.survivors = M;
   if (usable_.empty()) return st;
-  const int n = static_cast<int>(usable_.size());
-  const int B = std::min(n, s_.minibatch);
+  std::vector<BtSample> samples;
+  for (int i : usable_) samples.push_back({&labels_[i], bt_target(labels_[i].answer)});
+  const BtFit fit{s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
   std::vector<double> losses(M, 0.0);
   pool_->parallel_for(M, [&](int m, int) {
-    const int P = ensemble_.num_params();
-    Adam adam(P, s_.lr, s_.weight_decay);
-    AlignedFloats grad(P);
-    std::vector<float> diff;
-    MlpWorkspace ws;
     Rng rng(mix_seed(seed_, 0x42544D42, static_cast<uint64_t>(round), static_cast<uint64_t>(m)));
-    std::vector<int> pick(n);
-    for (int i = 0; i < n; ++i) pick[i] = usable_[i];
-    const int L = labels_[usable_[0]].query.first.length();
-    MatrixXf x(ensemble_.input_dim(), static_cast<Eigen::Index>(2 * B) * L);
-    Eigen::Matrix<float, 1, Eigen::Dynamic> dout(1, x.cols());
-    double loss = 0;
-    for (int step = 0; step < s_.steps; ++step) {
-      if (B < n) {  // a fresh random minibatch without replacement
-        for (int i = 0; i < B; ++i) std::swap(pick[i], pick[i + static_cast<int>(rng.below(n - i))]);
-      }
-      for (int j = 0; j < B; ++j) {
-        const auto& q = labels_[pick[j]].query;
-        if (q.first.length() != L) throw std::invalid_argument("bt: every segment must have the same length");
-        x.middleCols(static_cast<Eigen::Index>(2 * j) * L, L) = q.first.features;
-        x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = q.second.features;
-      }
-      ensemble_.forward(m, x, ws);
-      pair_differences(ws.out, B, L, diff);
-      std::fill(grad.begin(), grad.end(), 0.f);
-      loss = 0;
-      for (int j = 0; j < B; ++j) {
-        const Answer a = labels_[pick[j]].answer;
-        const double y = a == Answer::kFirst ? 1.0 : a == Answer::kSecond ? 0.0 : 0.5;
-        const double z = s_.temperature * diff[j];
-        loss -= (y * log_sigmoid(z) + (1 - y) * log_sigmoid(-z)) / B;
-        const float per = static_cast<float>(s_.temperature * (sigmoid(z) - y) / B / L);
-        dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
-        dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
-      }
-      ensemble_.backward(m, x, dout, ws, grad.data());
-      adam.step(ensemble_.params(m), grad.data());
-    }
-    losses[m] = loss;
+    losses[m] = fit_bradley_terry(ensemble_, m, samples, fit, rng);
   });
   for (double l : losses) st.loss += l;
   st.steps_run = M * s_.steps;

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <sstream>
 #include <stdexcept>
 
 #include "hsbc_alignment/core/learner_math.hpp"
@@ -38,7 +40,11 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("patience", patience, "active_set: checks without a new best shortfall before the filter decides (0: never)")
       .add("min_progress", min_progress, "active_set: relative fall of the shortfall that counts as a new best")
       .add("live_logit", live_logit, "active_set: labels with |beta s dR| >= this are held until the next check")
-      .add("densify_noise", densify_noise, "std of the noise added to the survivors' copies that replace the cut members");
+      .add("densify_noise", densify_noise, "std of the noise added to the survivors' copies that replace the cut members")
+      .add("auto_members", auto_members, "gamma auto: members of the probe, an HSBC ensemble with a fixed cut (0: none, the learner's own ensemble)")
+      .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma")
+      .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
+      .add("auto_share", auto_share, "gamma auto: the part of the probe's labels counted, those it orders most clearly");
   p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
       .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
       .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");
@@ -46,7 +52,7 @@ void HsbcSettings::bind(LearnerParams& p) {
 
 void HsbcSettings::validate() const {
   if (members < 2) bad("members", "must be >= 2");
-  if (!(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1)");
+  if (!gamma_auto && !(gamma >= 0.0 && gamma < 1.0)) bad("gamma", "must be in [0, 1) or auto");
   if (!(beta > 0)) bad("hsbc.beta", "must be > 0");
   if (!(kappa > 0)) bad("hsbc.kappa", "must be > 0");
   if (!(mu > 0 && mu <= 1)) bad("hsbc.mu", "must be in (0, 1]");
@@ -61,12 +67,17 @@ void HsbcSettings::validate() const {
   if (!(min_progress >= 0 && min_progress < 1)) bad("hsbc.min_progress", "must be in [0, 1)");
   if (!(live_logit > 0)) bad("hsbc.live_logit", "must be > 0");
   if (!(densify_noise >= 0)) bad("hsbc.densify_noise", "must be >= 0");
+  if (auto_members < 0 || auto_members == 1) bad("hsbc.auto_members", "must be 0 (no probe) or >= 2");
+  if (!(auto_gamma >= 0.0 && auto_gamma < 1.0)) bad("hsbc.auto_gamma", "must be in [0, 1)");
+  if (!(auto_z >= 0 && auto_z <= 10)) bad("hsbc.auto_z", "must be in [0, 10]");
+  if (!(auto_share > 0 && auto_share <= 1)) bad("hsbc.auto_share", "must be in (0, 1]");
 }
 
 HsbcSettings HsbcSettings::in(const LearnerContext& c) const {
   HsbcSettings s = *this;
   s.members = c.members;
   s.gamma = c.gamma;
+  s.gamma_auto = c.gamma_auto;
   if (c.task) s.beta = c.task->beta;
   return s;
 }
@@ -113,14 +124,94 @@ bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise,
 
 // ---------------------------------------------------------------- the learner
 
+ProbeHolder::ProbeHolder(std::unique_ptr<HsbcLearner> p) : p_(std::move(p)) {}
+ProbeHolder::ProbeHolder(const ProbeHolder& o) : p_(o.p_ ? std::make_unique<HsbcLearner>(*o.p_) : nullptr) {}
+ProbeHolder& ProbeHolder::operator=(const ProbeHolder& o) {
+  if (this != &o) p_ = o.p_ ? std::make_unique<HsbcLearner>(*o.p_) : nullptr;
+  return *this;
+}
+ProbeHolder::ProbeHolder(ProbeHolder&&) noexcept = default;
+ProbeHolder& ProbeHolder::operator=(ProbeHolder&&) noexcept = default;
+ProbeHolder::~ProbeHolder() = default;
+
 HsbcLearner::HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool)
     : s_(s), seed_(seed), pool_(std::move(pool)) {
   s_.validate();
   if (!pool_) pool_ = std::make_shared<ThreadPool>(1);
   ensemble_ = RewardEnsemble(s_.members, input_dim, mix_seed(seed, 0x48534243));
+  if (s_.gamma_auto && s_.auto_members > 0) {
+    HsbcSettings p = s_;
+    p.gamma_auto = false;
+    p.members = s_.auto_members;
+    p.gamma = s_.auto_gamma;
+    probe_ = ProbeHolder(std::make_unique<HsbcLearner>(input_dim, p, mix_seed(seed, 0x50524F42), pool_));
+  }
+}
+
+double wilson_upper(int k, int n, double z) {
+  if (n <= 0) return 1.0;
+  const double p = static_cast<double>(k) / n, z2 = z * z;
+  const double centre = p + z2 / (2.0 * n);
+  const double half = z * std::sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * static_cast<double>(n)));
+  return std::min(1.0, (centre + half) / (1.0 + z2 / n));
+}
+
+int auto_allowed_misfits(double upper, int n) {
+  const int a = static_cast<int>(std::floor(std::max(0.0, upper) * n + 1e-9)) + 1;
+  return std::min(a, n);
+}
+
+int HsbcLearner::allowed_misfits(int n) const {
+  return s_.gamma_auto ? auto_allowed_misfits(estimate_.upper, n) : n - cut_threshold(s_.gamma, n);
+}
+
+void HsbcLearner::recut() {
+  for (auto& b : packed_) b.cut = b.pairs() - allowed_misfits(b.pairs());
+}
+
+std::string HsbcLearner::save_state() const {
+  if (!s_.gamma_auto) return {};
+  std::ostringstream os;
+  os << "gamma_auto " << estimate_.labels << ' ' << estimate_.contradicted << '\n';
+  if (probe_) probe_->ensemble().save(os);
+  return os.str();
+}
+
+void HsbcLearner::load_state(const std::string& bytes) {
+  if (!s_.gamma_auto) return PreferenceLearner::load_state(bytes);
+  std::istringstream is(bytes);
+  std::string tag;
+  NoiseEstimate e;
+  if (!(is >> tag >> e.labels >> e.contradicted) || tag != "gamma_auto" || e.labels < 0 || e.contradicted < 0 ||
+      e.contradicted > e.labels)
+    throw std::runtime_error("hsbc: the gamma auto state is malformed (no 'gamma_auto LABELS CONTRADICTED' line)");
+  if (!probe_) {
+    if (is.get() != '\n' || is.peek() != std::char_traits<char>::eof())
+      throw std::runtime_error("hsbc: the gamma auto state has a probe; this session has none (hsbc.auto_members 0)");
+    set_estimate(e.labels, e.contradicted);
+    return;
+  }
+  is.get();
+  RewardEnsemble p = RewardEnsemble::load(is);
+  const RewardEnsemble& now = probe_->ensemble();
+  if (p.members() != now.members() || p.input_dim() != now.input_dim() || p.hidden() != now.hidden())
+    throw std::runtime_error("hsbc: the gamma auto probe in the state has " + std::to_string(p.members()) +
+                             " members of input " + std::to_string(p.input_dim()) + "; this session's has " +
+                             std::to_string(now.members()) + " of input " + std::to_string(now.input_dim()));
+  probe_->mutable_ensemble() = std::move(p);
+  set_estimate(e.labels, e.contradicted);
+}
+
+void HsbcLearner::set_estimate(int labels, int contradicted) {
+  estimate_.labels = labels;
+  estimate_.contradicted = contradicted;
+  estimate_.rate = labels > 0 ? static_cast<double>(contradicted) / labels : 1.0;
+  estimate_.upper = wilson_upper(contradicted, labels, s_.auto_z);
+  recut();
 }
 
 void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
+  if (probe_) probe_->add_batch(batch);
   PackedBatch pb;
   int L = -1;
   std::vector<const LabeledQuery*> cut;
@@ -147,7 +238,7 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
     pb.x.middleCols(static_cast<Eigen::Index>(2 * j + 1) * L, L) = cut[j]->query.second.features;
     pb.sign.push_back(cut[j]->answer == Answer::kFirst ? 1.f : -1.f);
   }
-  pb.cut = cut_threshold(s_.gamma, n);
+  pb.cut = n - allowed_misfits(n);
   // Distinct states: a column's bytes identify it (equal features give equal rewards, so merging is exact).
   const int d = ensemble_.input_dim();
   const Eigen::Index U = states_.cols();
@@ -166,18 +257,39 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
 }
 
 double HsbcLearner::label_agreement() const {
-  if (packed_.empty()) return 1.0;
+  int total = 0;
+  const int agree = agreeing_labels(total);
+  return total > 0 ? static_cast<double>(agree) / total : 1.0;
+}
+
+std::vector<float> HsbcLearner::label_margins() const {
+  std::vector<float> out;
+  if (packed_.empty()) return out;
   MlpWorkspace ws;
   std::vector<float> r(static_cast<size_t>(states_.cols()));
   ensemble_.forward_mean(states_, ws, r.data());
-  int agree = 0, total = 0;
+  std::vector<float> diff;
+  for (const auto& b : packed_) {
+    indexed_differences(b.pairs(), b.length, b.state.data(), r.data(), diff);
+    for (int j = 0; j < b.pairs(); ++j) out.push_back(b.sign[j] * diff[j]);
+  }
+  return out;
+}
+
+int HsbcLearner::agreeing_labels(int& total) const {
+  total = 0;
+  if (packed_.empty()) return 0;
+  MlpWorkspace ws;
+  std::vector<float> r(static_cast<size_t>(states_.cols()));
+  ensemble_.forward_mean(states_, ws, r.data());
+  int agree = 0;
   std::vector<float> diff;
   for (const auto& b : packed_) {
     indexed_differences(b.pairs(), b.length, b.state.data(), r.data(), diff);
     for (int j = 0; j < b.pairs(); ++j) agree += ((diff[j] > 0) == (b.sign[j] > 0)) ? 1 : 0;  // a tie: "second"
     total += b.pairs();
   }
-  return static_cast<double>(agree) / total;
+  return agree;
 }
 
 void HsbcLearner::all_differences(int m, MlpWorkspace& ws, std::vector<std::vector<float>>& diffs) const {
@@ -255,7 +367,32 @@ int HsbcLearner::final_survivors() const {
 }
 
 UpdateStats HsbcLearner::update(int round) {
+  double probe_seconds = 0;
+  if (s_.gamma_auto) {  // a new estimate from every label so far, then every stored batch re-cut by it
+    const auto t0 = Clock::now();
+    if (probe_) probe_->update(round);  // the probe learns every label so far
+    // the labels of the pairs the probe (or, without one, this ensemble as the last round left it) orders most
+    // clearly (ties broken by label order); a tie contradicts
+    const std::vector<float> margin = probe_ ? probe_->label_margins() : label_margins();
+    const int n = static_cast<int>(margin.size());
+    std::vector<int> order(n);
+    for (int i = 0; i < n; ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return std::fabs(margin[a]) > std::fabs(margin[b]); });
+    const int counted = n == 0 ? 0 : std::max(1, static_cast<int>(std::ceil(s_.auto_share * n - 1e-9)));
+    int against = 0;
+    for (int i = 0; i < counted; ++i) against += margin[order[i]] <= 0 ? 1 : 0;
+    set_estimate(counted, against);
+    probe_seconds = seconds_since(t0);
+  }
   UpdateStats st = train(round);
+  st.train_seconds += probe_seconds;
+  st.gamma = s_.gamma;
+  if (s_.gamma_auto) {  // the gamma whose cut matches: allowed misfits per labels of the latest batch
+    const int n = packed_.empty() ? 0 : packed_.back().pairs();
+    st.gamma = n > 0 ? static_cast<double>(allowed_misfits(n)) / n : std::numeric_limits<double>::quiet_NaN();
+    st.noise_estimate = estimate_.rate;
+    st.noise_upper = estimate_.upper;
+  }
   const auto alive = survivors();
   st.survivors = static_cast<int>(std::count(alive.begin(), alive.end(), 1));
   Rng rng(mix_seed(seed_, 0x44454E53, static_cast<uint64_t>(round)));

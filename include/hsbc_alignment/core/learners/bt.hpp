@@ -25,6 +25,27 @@ struct BtSettings : LearnerSettings {
   BtSettings in(const LearnerContext& c) const;
 };
 
+/// One Bradley-Terry fit: P(first) = sigmoid(temperature (R0 - R1)) with R a segment's mean reward, Adam from a
+/// fresh optimiser.
+struct BtFit {
+  double temperature = 10.0;
+  double lr = 5e-3;
+  double weight_decay = 1e-3;
+  int steps = 50;
+  int minibatch = 32;          // pairs per step, drawn without replacement (all pairs when fewer)
+};
+/// A labelled pair and the probability its first segment is preferred that the fit aims at (1, 0; 0.5 for a tie).
+struct BtSample {
+  const LabeledQuery* label = nullptr;
+  double target = 1.0;
+};
+/// The target of an answer: FIRST 1, SECOND 0, EQUAL 0.5.
+double bt_target(Answer a);
+/// Trains member m of e, from its current parameters, for f.steps Adam steps on random minibatches of `samples`
+/// (every segment of one length); returns the last step's loss. The minibatches come from rng alone, so the fit is
+/// the same on any thread.
+double fit_bradley_terry(RewardEnsemble& e, int m, const std::vector<BtSample>& samples, const BtFit& f, Rng& rng);
+
 class BtLearner : public PreferenceLearner {
  public:
   BtLearner(int input_dim, const BtSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);

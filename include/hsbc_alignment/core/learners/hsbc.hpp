@@ -14,6 +14,14 @@ namespace hsbc {
 struct HsbcSettings : LearnerSettings {
   int members = 16;             // M (the session's)
   double gamma = 0.2;           // the session's: a member may disagree with N - floor((1-gamma) N) labels per batch
+  /// The session's `gamma: auto`: every stored batch is cut, each round anew, by an estimate of the share of false
+  /// labels (gamma_auto.md); gamma is then unused.
+  bool gamma_auto = false;
+  // gamma auto only:
+  int auto_members = 4;         // the probe: a small HSBC ensemble with a fixed, loose cut, trained on every batch
+  double auto_gamma = 0.5;      // the probe's gamma
+  double auto_z = 1.645;        // standard normal quantile of the estimate's one-sided upper bound (95 %)
+  double auto_share = 0.5;      // the part of the probe's labels counted: those whose pairs it orders most clearly
   double beta = 10.0;           // the task's soft-vote sharpness
   double kappa = 3.0;
   double mu = 0.75;
@@ -51,9 +59,22 @@ struct PackedBatch {
   std::vector<int> state;
   std::vector<float> sign;      // s_j = +1 when the first segment is preferred, -1 otherwise
   int length = 0;               // L
-  int cut = 0;                  // c_k = floor((1 - gamma) n)
+  int cut = 0;                  // c_k = floor((1 - gamma) n); gamma auto: n - allowed_misfits(n), every round
   int pairs() const { return static_cast<int>(sign.size()); }
 };
+
+/// gamma auto's estimate of the share of false labels (gamma_auto.md).
+struct NoiseEstimate {
+  int labels = 0;               // labels counted: the auto_share of the probe's labels it orders most clearly
+  int contradicted = 0;         // of them, those the probe's ensemble-mean reward orders the other way
+  double rate = 1.0;            // contradicted / labels (1 with no label)
+  double upper = 1.0;           // its one-sided Wilson upper bound
+};
+/// The one-sided Wilson score upper bound of a binomial rate k / n at the standard normal quantile z (1 for n = 0).
+double wilson_upper(int k, int n, double z);
+/// The labels of a batch of n a member may contradict under gamma auto: floor(upper n) + 1 (the estimated count
+/// of false labels, rounded down, and one vote of slack), at most n.
+int auto_allowed_misfits(double upper, int n);
 
 /// floor((1 - gamma) n), robust to the rounding of 1 - gamma.
 int cut_threshold(double gamma, int n);
@@ -66,6 +87,25 @@ void return_differences(const RewardEnsemble& e, int m, const PackedBatch& b, Ml
 /// The spec's densify step on a survivor mask; returns true when members were replaced.
 bool densify(RewardEnsemble& e, const std::vector<char>& survives, double noise, Rng& rng);
 
+class HsbcLearner;
+/// gamma auto's probe, owned by its learner and copied with it (a copy of a learner is a copy of its probe too).
+class ProbeHolder {
+ public:
+  ProbeHolder() = default;
+  explicit ProbeHolder(std::unique_ptr<HsbcLearner> p);
+  ProbeHolder(const ProbeHolder& o);
+  ProbeHolder& operator=(const ProbeHolder& o);
+  ProbeHolder(ProbeHolder&&) noexcept;
+  ProbeHolder& operator=(ProbeHolder&&) noexcept;
+  ~ProbeHolder();
+  HsbcLearner* get() const { return p_.get(); }
+  HsbcLearner* operator->() const { return p_.get(); }
+  explicit operator bool() const { return static_cast<bool>(p_); }
+
+ private:
+  std::unique_ptr<HsbcLearner> p_;
+};
+
 class HsbcLearner : public PreferenceLearner {
  public:
   HsbcLearner(int input_dim, const HsbcSettings& s, uint64_t seed, std::shared_ptr<ThreadPool> pool);
@@ -74,8 +114,17 @@ class HsbcLearner : public PreferenceLearner {
   const RewardEnsemble& ensemble() const override { return ensemble_; }
   RewardEnsemble& mutable_ensemble() override { return ensemble_; }
   std::string method() const override { return "hsbc"; }
+  /// gamma auto: the probe's parameters and the last estimate; otherwise nothing.
+  std::string save_state() const override;
+  void load_state(const std::string& bytes) override;
   /// Same value as the generic version, from one ensemble-mean pass over the distinct stored states.
   double label_agreement() const override;
+  /// The stored cutting labels whose preferred segment has the higher ensemble-mean return (a tie: "second"), and
+  /// how many there are (total).
+  int agreeing_labels(int& total) const;
+  /// For every stored cutting label, in order: the ensemble-mean return difference R(preferred) - R(other) (< 0:
+  /// the mean reward contradicts the label).
+  std::vector<float> label_margins() const;
   int final_survivors() const override;
 
   /// Surrogate training only (no filtering): exposed for tests comparing the two trainers.
@@ -87,6 +136,13 @@ class HsbcLearner : public PreferenceLearner {
   /// with the 20 buffered ones), so a state appears in several batches; training and the filter evaluate each
   /// distinct state once per pass and sum segment returns from those rewards (exact: equal features, equal reward).
   const MatrixXf& states() const { return states_; }
+  /// gamma auto: the estimate the stored cuts come from (labels 0 before the first update).
+  const NoiseEstimate& noise_estimate() const { return estimate_; }
+  /// gamma auto: the probe (nullptr otherwise).
+  const HsbcLearner* probe() const { return probe_.get(); }
+  /// The labels of a batch of n a member may contradict: n - floor((1 - gamma) n), or under gamma auto the last
+  /// estimate's floor(upper n) + 1.
+  int allowed_misfits(int n) const;
   const HsbcSettings& settings() const { return s_; }
   HsbcSettings& mutable_settings() { return s_; }
 
@@ -104,8 +160,14 @@ class HsbcLearner : public PreferenceLearner {
   /// dL/dS_k of the surrogate term -log sigmoid(kappa (S_k - mu c_k)), and the term itself.
   double dloss_dsoft(double S, int cut) const;
   double surrogate(double S, int cut) const;
+  /// Sets every stored batch's cut from allowed_misfits (gamma auto, after a new estimate).
+  void recut();
+  /// gamma auto: the estimate from the probe's counts, then recut().
+  void set_estimate(int labels, int contradicted);
   HsbcSettings s_;
   uint64_t seed_;
+  ProbeHolder probe_;                               // gamma auto with auto_members > 0
+  NoiseEstimate estimate_;
   std::shared_ptr<ThreadPool> pool_;
   RewardEnsemble ensemble_;
   std::vector<PackedBatch> packed_;

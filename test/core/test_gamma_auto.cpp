@@ -1,0 +1,193 @@
+// gamma auto (src/core/learners/gamma_auto.md): the bound and the allowance, the estimate following the share of
+// false labels on a reward the networks can learn, every stored batch re-cut by each new estimate, the state a
+// checkpoint keeps, and `gamma: auto` in a session's settings.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <sstream>
+
+#include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/learners/hsbc.hpp"
+#include "hsbc_alignment/core/rng.hpp"
+
+using namespace hsbc;
+
+namespace {
+constexpr int kD = 3, kL = 5;
+
+// A segment whose every state has x0 = v (the true reward is x0), the other features noise.
+Segment seg(float v, Rng& rng) {
+  Segment s;
+  s.features = MatrixXf::Zero(kD, kL);
+  for (int t = 0; t < kL; ++t) {
+    s.features(0, t) = v;
+    s.features(1, t) = static_cast<float>(rng.uniform() * 2 - 1);
+    s.features(2, t) = static_cast<float>(rng.uniform() * 2 - 1);
+  }
+  s.true_reward.assign(kL, v);
+  return s;
+}
+
+// A batch of n labels of the true order of x0, exactly `flipped` of them the other way.
+std::vector<LabeledQuery> batch(int n, int flipped, Rng& rng, int64_t& id) {
+  std::vector<LabeledQuery> b;
+  for (int j = 0; j < n; ++j) {
+    LabeledQuery l;
+    l.query.id = id++;
+    const float a = static_cast<float>(rng.uniform() * 2 - 1), c = static_cast<float>(rng.uniform() * 2 - 1);
+    l.query.first = seg(a, rng);
+    l.query.second = seg(c, rng);
+    const bool first = (a > c) != (j < flipped);
+    l.answer = first ? Answer::kFirst : Answer::kSecond;
+    b.push_back(l);
+  }
+  return b;
+}
+
+HsbcSettings auto_settings() {
+  HsbcSettings s;
+  s.members = 4;
+  s.gamma_auto = true;
+  s.max_steps = 200;
+  return s;
+}
+
+void expect_cuts_follow_the_estimate(const HsbcLearner& l) {
+  for (const auto& b : l.packed()) EXPECT_EQ(b.cut, b.pairs() - auto_allowed_misfits(l.noise_estimate().upper, b.pairs()));
+}
+
+std::vector<float> all_params(const RewardEnsemble& e) {
+  std::vector<float> p;
+  for (int m = 0; m < e.members(); ++m) p.insert(p.end(), e.params(m), e.params(m) + e.num_params());
+  return p;
+}
+}  // namespace
+
+TEST(GammaAuto, WilsonBoundAndAllowance) {
+  EXPECT_EQ(wilson_upper(0, 0, 1.645), 1.0);
+  EXPECT_NEAR(wilson_upper(0, 10, 1.645), 0.2130, 1e-3);    // 1.645^2 / (10 + 1.645^2)
+  EXPECT_NEAR(wilson_upper(20, 100, 1.645), 0.2733, 1e-3);
+  EXPECT_NEAR(wilson_upper(20, 100, 0.0), 0.2, 1e-12);      // z = 0: the rate itself
+  EXPECT_GT(wilson_upper(20, 100, 1.645), wilson_upper(200, 1000, 1.645));  // more labels, a tighter bound
+  EXPECT_EQ(auto_allowed_misfits(0.0, 10), 1);    // no false label seen: one vote of slack
+  EXPECT_EQ(auto_allowed_misfits(0.29, 10), 3);   // 2 estimated (rounded down) + 1
+  EXPECT_EQ(auto_allowed_misfits(0.3, 10), 4);
+  EXPECT_EQ(auto_allowed_misfits(1.0, 10), 10);   // never more than the batch
+  EXPECT_EQ(auto_allowed_misfits(0.5, 1), 1);
+}
+
+// On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut it gives
+// is the reference code's N - E - 1 (one vote of slack over the E false labels per batch).
+TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
+  for (int flipped : {0, 1, 3}) {
+    SCOPED_TRACE(flipped);
+    HsbcLearner l(kD, auto_settings(), 5, nullptr);
+    Rng rng(11);
+    int64_t id = 0;
+    for (int k = 0; k < 30; ++k) {
+      l.add_batch(batch(10, flipped, rng, id));
+      l.update(k);
+      expect_cuts_follow_the_estimate(l);
+    }
+    const NoiseEstimate& e = l.noise_estimate();
+    EXPECT_EQ(e.labels, 150);  // the clearer half of the 300 labels
+    EXPECT_NEAR(e.rate, flipped / 10.0, 0.06) << e.contradicted << " of " << e.labels;
+    EXPECT_GE(e.upper, e.rate);
+    EXPECT_EQ(l.allowed_misfits(10), flipped + 1) << "upper bound " << e.upper;
+  }
+}
+
+TEST(GammaAuto, EveryStoredBatchIsRecutByEachNewEstimate) {
+  HsbcLearner l(kD, auto_settings(), 3, nullptr);
+  Rng rng(2);
+  int64_t id = 0;
+  l.add_batch(batch(10, 1, rng, id));
+  EXPECT_EQ(l.packed()[0].cut, 0);  // no estimate yet: nothing is cut
+  const UpdateStats first = l.update(0);
+  const int cut_after_one = l.packed()[0].cut;
+  EXPECT_TRUE(std::isfinite(first.noise_estimate));
+  EXPECT_DOUBLE_EQ(first.gamma, l.allowed_misfits(10) / 10.0);
+  for (int k = 1; k < 25; ++k) {
+    l.add_batch(batch(10, 1, rng, id));
+    const UpdateStats st = l.update(k);
+    expect_cuts_follow_the_estimate(l);
+    EXPECT_DOUBLE_EQ(st.noise_upper, l.noise_estimate().upper);
+  }
+  EXPECT_GT(l.packed()[0].cut, cut_after_one);  // 10 labels bound the share loosely, 250 tightly
+  // A fixed gamma has no estimate and keeps its cut.
+  HsbcSettings fixed;
+  fixed.members = 4;
+  fixed.gamma = 0.3;
+  HsbcLearner f(kD, fixed, 3, nullptr);
+  f.add_batch(batch(10, 1, rng, id));
+  const UpdateStats st = f.update(0);
+  EXPECT_EQ(f.packed()[0].cut, 7);
+  EXPECT_EQ(f.probe(), nullptr);
+  EXPECT_DOUBLE_EQ(st.gamma, 0.3);
+  EXPECT_TRUE(std::isnan(st.noise_estimate));
+  EXPECT_EQ(f.save_state(), "");
+}
+
+// What a checkpoint keeps: the probe's parameters and the estimate; restored onto the same labels, every cut and
+// the next round come out the same.
+TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
+  std::vector<std::vector<LabeledQuery>> batches;
+  Rng rng(4);
+  int64_t id = 0;
+  for (int k = 0; k < 6; ++k) batches.push_back(batch(10, 2, rng, id));
+  HsbcLearner a(kD, auto_settings(), 9, nullptr);
+  for (int k = 0; k < 5; ++k) {
+    a.add_batch(batches[k]);
+    a.update(k);
+  }
+  HsbcLearner b(kD, auto_settings(), 9, nullptr);
+  for (int k = 0; k < 5; ++k) b.add_batch(batches[k]);
+  b.mutable_ensemble() = a.ensemble();
+  b.load_state(a.save_state());
+  EXPECT_EQ(b.save_state(), a.save_state());
+  EXPECT_EQ(b.noise_estimate().contradicted, a.noise_estimate().contradicted);
+  for (size_t k = 0; k < a.packed().size(); ++k) EXPECT_EQ(b.packed()[k].cut, a.packed()[k].cut);
+  a.add_batch(batches[5]);
+  b.add_batch(batches[5]);
+  a.update(5);
+  b.update(5);
+  const auto pa = all_params(a.ensemble()), pb = all_params(b.ensemble());
+  EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
+  EXPECT_EQ(b.save_state(), a.save_state());
+
+  for (const std::string bad : {std::string("xyz"), std::string("gamma_auto 10 11\n"), std::string("gamma_auto 10 2\n")}) {
+    try {
+      b.load_state(bad);
+      ADD_FAILURE() << "accepted: " << bad;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("hsbc"), std::string::npos) << e.what();
+    }
+  }
+  HsbcSettings other = auto_settings();
+  other.auto_members = 3;
+  HsbcLearner c(kD, other, 9, nullptr);
+  try {
+    c.load_state(a.save_state());
+    ADD_FAILURE() << "a probe of another size accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("4 members"), std::string::npos) << e.what();
+  }
+}
+
+TEST(GammaAuto, SessionSettings) {
+  const std::string cd = HSBC_TEST_CONFIG_DIR;
+  const SessionConfig c = load_session(cd + "/session.yaml", {"gamma=auto"}, cd);
+  EXPECT_TRUE(c.gamma_auto);
+  EXPECT_TRUE(c.learner_context().gamma_auto);
+  EXPECT_FALSE(load_session(cd + "/session.yaml", {"gamma=0.4"}, cd).gamma_auto);
+  for (const std::string bad : {"gamma=automatic", "gamma=1.5", "hsbc.auto_gamma=1", "hsbc.auto_members=1",
+                                "hsbc.auto_z=-1"}) {
+    try {
+      load_session(cd + "/session.yaml", {bad}, cd).validate();
+      ADD_FAILURE() << "accepted: " << bad;
+    } catch (const std::invalid_argument& e) {
+      const std::string key = bad.substr(0, bad.find('='));
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << bad << ": " << e.what();
+    }
+  }
+}

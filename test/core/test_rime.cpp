@@ -1,0 +1,111 @@
+// RIME (src/core/learners/rime.cpp), reached through the registry as a session would: a label the ensemble is sure
+// is wrong is learnt reversed (where Bradley-Terry learns it as given), labels are kept whatever their answer
+// order, its state (the trust statistics) comes back exactly, and bad settings and state are refused by name.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "ensemble_testing.hpp"
+#include "hsbc_alignment/core/learner.hpp"
+
+using namespace hsbc;
+
+namespace {
+constexpr int kD = 3, kL = 5;
+
+using hsbc_test::set_member;
+
+Segment seg(float x0) { return hsbc_test::constant_segment(kD, kL, x0); }
+
+// first: x0 = 1 (reward tanh(1) = 0.76), second: x0 = 0 (reward 0); answered SECOND: against a reward sure of FIRST
+std::vector<LabeledQuery> against_the_reward(int n) {
+  std::vector<LabeledQuery> b;
+  for (int i = 0; i < n; ++i) {
+    LabeledQuery l;
+    l.query.id = i;
+    l.query.first = seg(1.f);
+    l.query.second = seg(0.f);
+    l.answer = Answer::kSecond;
+    b.push_back(l);
+  }
+  return b;
+}
+
+std::unique_ptr<PreferenceLearner> make(const std::string& method, const std::map<std::string, std::string>& p = {}) {
+  LearnerContext c;
+  c.input_dim = kD;
+  c.members = 2;
+  c.seed = 3;
+  return learner_settings(method, p)->make(c);
+}
+
+double margin_of_first(const PreferenceLearner& l) {  // the mean over members of R(first) - R(second), x0 1 vs 0
+  MlpWorkspace ws;
+  MatrixXf x = MatrixXf::Zero(kD, 2);
+  x(0, 0) = 1.f;
+  std::vector<float> r(2);
+  l.ensemble().forward_mean(x, ws, r.data());
+  return r[0] - r[1];
+}
+}  // namespace
+
+TEST(Rime, LearnsALabelItIsSureOfReversedWhereBradleyTerryLearnsItAsGiven) {
+  const std::map<std::string, std::string> few{{"steps", "20"}};
+  for (const std::string method : {"rime", "bt"}) {
+    SCOPED_TRACE(method);
+    auto l = make(method, few);
+    for (int m = 0; m < 2; ++m) set_member(l->mutable_ensemble(), m, 1.f);
+    l->add_batch(against_the_reward(10));  // P(SECOND) = sigmoid(-10 * 0.76) = 5e-4 < flip_tau 1e-3
+    const double before = margin_of_first(*l);
+    l->update(0);
+    const double after = margin_of_first(*l);
+    if (method == "rime")
+      EXPECT_GE(after, before) << "RIME learnt the label it was sure was wrong as given";
+    else
+      EXPECT_LT(after, before) << "BT did not learn the label as given";
+  }
+  // With a flip threshold below that probability, RIME too takes the label as given (it is trusted: the first
+  // round's bound is wide).
+  auto l = make("rime", {{"steps", "20"}, {"flip_tau", "1e-5"}});
+  for (int m = 0; m < 2; ++m) set_member(l->mutable_ensemble(), m, 1.f);
+  l->add_batch(against_the_reward(10));
+  const double before = margin_of_first(*l);
+  l->update(0);
+  EXPECT_LT(margin_of_first(*l), before);
+}
+
+TEST(Rime, StateComesBackExactlyAndBadStateIsRefused) {
+  auto a = make("rime", {{"steps", "5"}});
+  a->add_batch(against_the_reward(10));
+  a->update(0);
+  a->update(1);
+  const std::string state = a->save_state();
+  EXPECT_EQ(state.rfind("rime 2 ", 0), 0u) << state;  // two updates, then the statistics in hex floats
+  auto b = make("rime", {{"steps", "5"}});
+  b->load_state(state);
+  EXPECT_EQ(b->save_state(), state);
+  for (const std::string bad : {std::string(""), std::string("bt 1 0 0 0 0"), std::string("rime -1 0x0p+0 0x1p+0 0x0p+0 0x0p+0"),
+                                std::string("rime 1 0x0p+0 nan 0x0p+0 0x0p+0"), std::string("rime 1 0x0p+0 x 0x0p+0 0x0p+0")}) {
+    try {
+      b->load_state(bad);
+      ADD_FAILURE() << "accepted: " << bad;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("rime"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Rime, SettingsAreCheckedByName) {
+  LearnerContext c;
+  c.input_dim = kD;
+  for (const auto& kv : std::map<std::string, std::string>{{"flip_tau", "0.7"}, {"beta_min", "5"},
+                                                           {"stats_rate", "0"}, {"decay_updates", "0"}, {"steps", "0"}}) {
+    try {
+      learner_settings("rime", {kv})->validate(c);
+      ADD_FAILURE() << "accepted: " << kv.first << "=" << kv.second;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("rime." + kv.first), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(learner_settings("rime", {{"steps", "many"}}), std::invalid_argument);
+}
