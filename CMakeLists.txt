@@ -147,7 +147,7 @@ if(CATKIN_ENABLE_TESTING)
     test/core/test_reward_ensemble.cpp
     test/core/test_hsbc_rules.cpp
     test/core/test_gamma_auto.cpp
-    test/core/test_rime.cpp
+    test/core/test_robust_learners.cpp
     test/core/test_teachers.cpp
     test/core/test_task.cpp
     test/core/test_declared_reward.cpp

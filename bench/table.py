@@ -55,9 +55,11 @@ TASKS = {
                  # the paper's B-Pref row (HSBC, its gamma 0.2 = the reference scripts' --err 2: our hsbc-0.3)
                  "bpref": {"mistake:0.2": 122.6, "stoc:5": 93.6, "myopic:0.98": 127.0},
                  "hsbc": (137.8, 137.0, 130.7, 111.3), "bt": (143.3, 101.4, 52.3, 42.8),
+                 "rime": (None, None, 75.1, 81.1), "mae": (None, None, 98.6, 59.9), "tce": (None, None, 73.3, 52.0),
                  "eval": "MPPI 512/25/0.75 on the ensemble mean, 200 steps"},
     "walker": {"oracle": 473.0, "rounds": (81, 121), "seeds": "1-5",
                "hsbc": (459.5, 441.4, 447.1, 417.2), "bt": (444.4, 421.2, 401.9, 277.0),
+               "rime": (None, None, 408.4, 310.2), "mae": (None, None, 425.5, 288.3), "tce": (None, None, 410.8, 345.6),
                "eval": "the spline sampler 48/30/0.75 (5 knots) on the ensemble mean, 500 steps"},
     "humanoid": {"oracle": 206.7, "rounds": (101, 151), "seeds": "1-5",
                  "hsbc": (134.8, 148.0, 117.9, 106.5), "bt": (107.0, 85.6, 84.2, 69.3),
@@ -332,8 +334,9 @@ def main():
             if by_teacher:  # the paper's B-Pref row is HSBC at its gamma 0.2, i.e. our hsbc-0.3
                 paper = spec.get("bpref", {}).get(e) if m == "hsbc-0.3" else None
             else:
-                kind = "bt" if m == "bt" else "hsbc"
-                paper = spec[kind][e] if e < 4 and m in ("hsbc-ref", "bt") else None
+                kind = "hsbc" if m == "hsbc-ref" else m  # the paper's HSBC column is the reference threshold
+                paper = spec[kind][e] if e < 4 and kind in spec and kind != "hsbc-0.3" and kind in (
+                    "hsbc", "bt", "rime", "mae", "tce") else None
             paper_s = "%.1f (%.2f)" % (paper, paper / spec["oracle"]) if paper else "-"
             pm = statistics.mean(pear) if pear else None
             lines.append("| %s | %s | %d | %.1f ± %.1f | %s | %.1f | %.3f | %s | %s | %.0f s (%s) | %s |" % (

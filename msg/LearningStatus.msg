@@ -15,6 +15,8 @@ int32 survivors
 int32 members
 float64 mean_disagreement # of the last completed round's batch
 float64 label_agreement
+float64 gamma             # HSBC: the gamma in force after the last round (gamma auto: from the estimate); NaN otherwise
+float64 noise_estimate    # gamma auto: the estimated share of false labels (NaN otherwise)
 float64 last_eval_return  # NaN until the first evaluation
 float64 oracle_return     # NaN unless evaluated
 float64 t_rollout         # stage times of the last completed round, seconds

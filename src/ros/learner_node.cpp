@@ -116,6 +116,8 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   status_.survivors = cfg_.members;
   status_.last_eval_return = kNaN;
   status_.oracle_return = kNaN;
+  status_.gamma = kNaN;
+  status_.noise_estimate = kNaN;
   status_pub_ = pnh.advertise<hsbc_alignment::LearningStatus>("status", 1, true);
   ensemble_pub_ = pnh.advertise<hsbc_alignment::RewardEnsemble>("ensemble", 1, true);
   status_srv_ = pnh.advertiseService("get_status", &LearnerNode::on_get_status, this);
@@ -268,6 +270,8 @@ void LearnerNode::publish_round(const hsbc::RoundRecord& r) {
     status_.survivors = r.survivors;
     status_.mean_disagreement = r.mean_disagreement;
     status_.label_agreement = r.label_agreement;
+    status_.gamma = r.gamma;
+    status_.noise_estimate = r.noise_estimate;
     if (std::isfinite(r.eval_return)) status_.last_eval_return = r.eval_return;
     status_.t_rollout = r.t_rollout;
     status_.t_query = r.t_query;

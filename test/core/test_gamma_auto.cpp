@@ -3,6 +3,8 @@
 // checkpoint keeps, and `gamma: auto` in a session's settings.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <sstream>
 
@@ -44,16 +46,22 @@ std::vector<LabeledQuery> batch(int n, int flipped, Rng& rng, int64_t& id) {
   return b;
 }
 
-HsbcSettings auto_settings() {
+HsbcSettings auto_settings(int probe_members = 0) {
   HsbcSettings s;
   s.members = 4;
   s.gamma_auto = true;
+  s.auto_members = probe_members;
   s.max_steps = 200;
   return s;
 }
 
 void expect_cuts_follow_the_estimate(const HsbcLearner& l) {
-  for (const auto& b : l.packed()) EXPECT_EQ(b.cut, b.pairs() - auto_allowed_misfits(l.noise_estimate().upper, b.pairs()));
+  const NoiseEstimate& e = l.noise_estimate();
+  for (const auto& b : l.packed()) {
+    const int spread = static_cast<int>(std::ceil(e.batch_quantile * b.pairs() - 1e-9));
+    const int allowed = std::max(auto_allowed_misfits(e.upper, b.pairs()), spread);
+    EXPECT_EQ(b.cut, b.pairs() - std::min(allowed, std::max(1, b.pairs() / 2)));
+  }
 }
 
 std::vector<float> all_params(const RewardEnsemble& e) {
@@ -77,11 +85,13 @@ TEST(GammaAuto, WilsonBoundAndAllowance) {
 }
 
 // On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut it gives
-// is the reference code's N - E - 1 (one vote of slack over the E false labels per batch).
+// is the reference code's N - E - 1 (one vote of slack over the E false labels per batch), whether the learner's own
+// ensemble judges the labels or a probe does.
 TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
-  for (int flipped : {0, 1, 3}) {
-    SCOPED_TRACE(flipped);
-    HsbcLearner l(kD, auto_settings(), 5, nullptr);
+  for (const auto& c : {std::make_pair(0, 0), std::make_pair(3, 0), std::make_pair(1, 4), std::make_pair(3, 4)}) {
+    const int flipped = c.first, probe = c.second;
+    SCOPED_TRACE(std::to_string(flipped) + " false labels per batch, probe of " + std::to_string(probe));
+    HsbcLearner l(kD, auto_settings(probe), 5, nullptr);
     Rng rng(11);
     int64_t id = 0;
     for (int k = 0; k < 30; ++k) {
@@ -90,7 +100,7 @@ TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
       expect_cuts_follow_the_estimate(l);
     }
     const NoiseEstimate& e = l.noise_estimate();
-    EXPECT_EQ(e.labels, 150);  // the clearer half of the 300 labels
+    EXPECT_EQ(e.labels, 300);
     EXPECT_NEAR(e.rate, flipped / 10.0, 0.06) << e.contradicted << " of " << e.labels;
     EXPECT_GE(e.upper, e.rate);
     EXPECT_EQ(l.allowed_misfits(10), flipped + 1) << "upper bound " << e.upper;
@@ -102,7 +112,7 @@ TEST(GammaAuto, EveryStoredBatchIsRecutByEachNewEstimate) {
   Rng rng(2);
   int64_t id = 0;
   l.add_batch(batch(10, 1, rng, id));
-  EXPECT_EQ(l.packed()[0].cut, 0);  // no estimate yet: nothing is cut
+  EXPECT_EQ(l.packed()[0].cut, 5);  // no estimate yet: the loosest cut, half the batch
   const UpdateStats first = l.update(0);
   const int cut_after_one = l.packed()[0].cut;
   EXPECT_TRUE(std::isfinite(first.noise_estimate));
@@ -135,12 +145,12 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
   Rng rng(4);
   int64_t id = 0;
   for (int k = 0; k < 6; ++k) batches.push_back(batch(10, 2, rng, id));
-  HsbcLearner a(kD, auto_settings(), 9, nullptr);
+  HsbcLearner a(kD, auto_settings(4), 9, nullptr);
   for (int k = 0; k < 5; ++k) {
     a.add_batch(batches[k]);
     a.update(k);
   }
-  HsbcLearner b(kD, auto_settings(), 9, nullptr);
+  HsbcLearner b(kD, auto_settings(4), 9, nullptr);
   for (int k = 0; k < 5; ++k) b.add_batch(batches[k]);
   b.mutable_ensemble() = a.ensemble();
   b.load_state(a.save_state());
@@ -155,7 +165,8 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
   EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
   EXPECT_EQ(b.save_state(), a.save_state());
 
-  for (const std::string bad : {std::string("xyz"), std::string("gamma_auto 10 11\n"), std::string("gamma_auto 10 2\n")}) {
+  for (const std::string bad : {std::string("xyz"), std::string("gamma_auto 10 11 0x0p+0\n"),
+                                std::string("gamma_auto 10 2\n"), std::string("gamma_auto 10 2 1.5\n")}) {
     try {
       b.load_state(bad);
       ADD_FAILURE() << "accepted: " << bad;
@@ -163,8 +174,17 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
       EXPECT_NE(std::string(e.what()).find("hsbc"), std::string::npos) << e.what();
     }
   }
-  HsbcSettings other = auto_settings();
-  other.auto_members = 3;
+  // without a probe the state is the estimate alone, and a probe's state is refused
+  HsbcLearner own(kD, auto_settings(0), 9, nullptr);
+  for (int k = 0; k < 5; ++k) own.add_batch(batches[k]);
+  own.update(0);
+  HsbcLearner own2(kD, auto_settings(0), 9, nullptr);
+  for (int k = 0; k < 5; ++k) own2.add_batch(batches[k]);
+  own2.load_state(own.save_state());
+  EXPECT_EQ(own2.save_state(), own.save_state());
+  for (size_t k = 0; k < own.packed().size(); ++k) EXPECT_EQ(own2.packed()[k].cut, own.packed()[k].cut);
+  EXPECT_THROW(own2.load_state(a.save_state()), std::runtime_error);
+  HsbcSettings other = auto_settings(3);
   HsbcLearner c(kD, other, 9, nullptr);
   try {
     c.load_state(a.save_state());

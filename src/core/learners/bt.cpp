@@ -25,11 +25,12 @@ void BtSettings::bind(LearnerParams& p) {
 
 void BtSettings::validate() const {
   if (members < 2) bad("members", "must be >= 2");
-  if (!(temperature > 0)) bad("bt.temperature", "must be > 0");
-  if (!(lr > 0)) bad("bt.lr", "must be > 0");
-  if (!(weight_decay >= 0)) bad("bt.weight_decay", "must be >= 0");
-  if (steps < 1) bad("bt.steps", "must be >= 1");
-  if (minibatch < 1) bad("bt.minibatch", "must be >= 1");
+  if (!(temperature > 0)) bad("bt_temperature", "must be > 0");
+  if (!(lr > 0)) bad(name + ".lr", "must be > 0");
+  if (!(weight_decay >= 0)) bad(name + ".weight_decay", "must be >= 0");
+  if (steps < 1) bad(name + ".steps", "must be >= 1");
+  if (minibatch < 1) bad(name + ".minibatch", "must be >= 1");
+  if (tce_order < 1) bad(name + ".order", "must be >= 1");
 }
 
 BtSettings BtSettings::in(const LearnerContext& c) const {
@@ -89,8 +90,32 @@ double fit_bradley_terry(RewardEnsemble& e, int m, const std::vector<BtSample>& 
     for (int j = 0; j < B; ++j) {
       const double y = pick[j].target;
       const double z = f.temperature * diff[j];
-      loss -= (y * log_sigmoid(z) + (1 - y) * log_sigmoid(-z)) / B;
-      const float per = static_cast<float>(f.temperature * (sigmoid(z) - y) / B / L);
+      double dz;  // dLoss / dz of the pair
+      if (f.loss == BtLoss::kCrossEntropy) {
+        loss -= (y * log_sigmoid(z) + (1 - y) * log_sigmoid(-z)) / B;
+        dz = sigmoid(z) - y;
+      } else {  // y L(P) + (1 - y) L(1 - P), L the loss of the probability given to the answer
+        const double p = sigmoid(z), dp = p * (1 - p);  // dP / dz
+        auto term = [&](double q, double& dq) {          // L(q) and dL/dq
+          if (f.loss == BtLoss::kMae) {
+            dq = -1;
+            return 1 - q;
+          }
+          double l = 0, pw = 1;
+          dq = 0;
+          for (int i = 1; i <= f.tce_order; ++i) {
+            dq -= pw;  // d/dq (1-q)^i / i = -(1-q)^(i-1)
+            pw *= 1 - q;
+            l += pw / i;
+          }
+          return l;
+        };
+        double d1, d0;
+        const double l1 = term(p, d1), l0 = term(1 - p, d0);
+        loss += (y * l1 + (1 - y) * l0) / B;
+        dz = (y * d1 - (1 - y) * d0) * dp;
+      }
+      const float per = static_cast<float>(f.temperature * dz / B / L);
       dout.segment(static_cast<Eigen::Index>(2 * j) * L, L).setConstant(per);
       dout.segment(static_cast<Eigen::Index>(2 * j + 1) * L, L).setConstant(-per);
     }
@@ -110,7 +135,7 @@ UpdateStats BtLearner::update(int round) {
   if (usable_.empty()) return st;
   std::vector<BtSample> samples;
   for (int i : usable_) samples.push_back({&labels_[i], bt_target(labels_[i].answer)});
-  const BtFit fit{s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
+  const BtFit fit{s_.loss, s_.tce_order, s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
   std::vector<double> losses(M, 0.0);
   pool_->parallel_for(M, [&](int m, int) {
     Rng rng(mix_seed(seed_, 0x42544D42, static_cast<uint64_t>(round), static_cast<uint64_t>(m)));
@@ -124,5 +149,30 @@ UpdateStats BtLearner::update(int round) {
 
 }  // namespace hsbc
 
+namespace hsbc {
+namespace {
+struct MaeSettings : BtSettings {
+  MaeSettings() {
+    name = "mae";
+    loss = BtLoss::kMae;
+  }
+};
+struct TceSettings : BtSettings {
+  TceSettings() {
+    name = "tce";
+    loss = BtLoss::kTaylorCe;
+  }
+  void bind(LearnerParams& p) override {
+    BtSettings::bind(p);
+    p.add("order", tce_order, "terms of the Taylor series of -log P kept: sum_{i<=order} (1-P)^i / i");
+  }
+};
+}  // namespace
+}  // namespace hsbc
+
+HSBC_REGISTER_LEARNER(mae, "Bradley-Terry ensemble trained on the mean absolute error 1 - P of the label's "
+                           "probability (robust to false labels)", hsbc::MaeSettings)
+HSBC_REGISTER_LEARNER(tce, "Bradley-Terry ensemble trained on the Taylor cross-entropy sum_{i<=order} (1-P)^i / i "
+                           "(t-CE, Feng et al. 2020)", hsbc::TceSettings)
 HSBC_REGISTER_LEARNER(bt, "the Bradley-Terry ensemble (PEBBLE's reward model): logistic likelihood of the labels",
                       hsbc::BtSettings)

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -41,10 +43,11 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("min_progress", min_progress, "active_set: relative fall of the shortfall that counts as a new best")
       .add("live_logit", live_logit, "active_set: labels with |beta s dR| >= this are held until the next check")
       .add("densify_noise", densify_noise, "std of the noise added to the survivors' copies that replace the cut members")
-      .add("auto_members", auto_members, "gamma auto: members of the probe, an HSBC ensemble with a fixed cut (0: none, the learner's own ensemble)")
-      .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma")
+      .add("auto_members", auto_members, "gamma auto: 0: the learner's own ensemble judges the labels; > 0: a probe of this many members, an HSBC ensemble with the fixed cut auto_gamma")
+      .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma (auto_members > 0)")
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
-      .add("auto_share", auto_share, "gamma auto: the part of the probe's labels counted, those it orders most clearly");
+      .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
+      .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (0: off)");
   p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
       .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
       .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");
@@ -71,6 +74,7 @@ void HsbcSettings::validate() const {
   if (!(auto_gamma >= 0.0 && auto_gamma < 1.0)) bad("hsbc.auto_gamma", "must be in [0, 1)");
   if (!(auto_z >= 0 && auto_z <= 10)) bad("hsbc.auto_z", "must be in [0, 10]");
   if (!(auto_share > 0 && auto_share <= 1)) bad("hsbc.auto_share", "must be in (0, 1]");
+  if (!(auto_quantile >= 0 && auto_quantile <= 1)) bad("hsbc.auto_quantile", "must be in [0, 1]");
 }
 
 HsbcSettings HsbcSettings::in(const LearnerContext& c) const {
@@ -162,7 +166,11 @@ int auto_allowed_misfits(double upper, int n) {
 }
 
 int HsbcLearner::allowed_misfits(int n) const {
-  return s_.gamma_auto ? auto_allowed_misfits(estimate_.upper, n) : n - cut_threshold(s_.gamma, n);
+  if (!s_.gamma_auto) return n - cut_threshold(s_.gamma, n);
+  const int spread = static_cast<int>(std::ceil(estimate_.batch_quantile * n - 1e-9));  // the batches' spread
+  // At most half the batch: a looser cut leaves nothing to learn, and an ensemble that never trains (its members
+  // meet every cut as they are) would keep contradicting about half the labels, and so keep its estimate up.
+  return std::min(std::max(auto_allowed_misfits(estimate_.upper, n), spread), std::max(1, n / 2));
 }
 
 void HsbcLearner::recut() {
@@ -172,7 +180,9 @@ void HsbcLearner::recut() {
 std::string HsbcLearner::save_state() const {
   if (!s_.gamma_auto) return {};
   std::ostringstream os;
-  os << "gamma_auto " << estimate_.labels << ' ' << estimate_.contradicted << '\n';
+  char q[40];
+  std::snprintf(q, sizeof q, "%a", estimate_.batch_quantile);
+  os << "gamma_auto " << estimate_.labels << ' ' << estimate_.contradicted << ' ' << q << '\n';
   if (probe_) probe_->ensemble().save(os);
   return os.str();
 }
@@ -180,15 +190,17 @@ std::string HsbcLearner::save_state() const {
 void HsbcLearner::load_state(const std::string& bytes) {
   if (!s_.gamma_auto) return PreferenceLearner::load_state(bytes);
   std::istringstream is(bytes);
-  std::string tag;
+  std::string tag, qtext;
   NoiseEstimate e;
-  if (!(is >> tag >> e.labels >> e.contradicted) || tag != "gamma_auto" || e.labels < 0 || e.contradicted < 0 ||
-      e.contradicted > e.labels)
-    throw std::runtime_error("hsbc: the gamma auto state is malformed (no 'gamma_auto LABELS CONTRADICTED' line)");
+  char* end = nullptr;
+  if (!(is >> tag >> e.labels >> e.contradicted >> qtext) || tag != "gamma_auto" || e.labels < 0 ||
+      e.contradicted < 0 || e.contradicted > e.labels ||
+      !((e.batch_quantile = std::strtod(qtext.c_str(), &end)) >= 0 && e.batch_quantile <= 1) || *end != '\0')
+    throw std::runtime_error("hsbc: the gamma auto state is malformed (no 'gamma_auto LABELS CONTRADICTED QUANTILE' line)");
   if (!probe_) {
     if (is.get() != '\n' || is.peek() != std::char_traits<char>::eof())
       throw std::runtime_error("hsbc: the gamma auto state has a probe; this session has none (hsbc.auto_members 0)");
-    set_estimate(e.labels, e.contradicted);
+    set_estimate(e.labels, e.contradicted, e.batch_quantile);
     return;
   }
   is.get();
@@ -199,10 +211,11 @@ void HsbcLearner::load_state(const std::string& bytes) {
                              " members of input " + std::to_string(p.input_dim()) + "; this session's has " +
                              std::to_string(now.members()) + " of input " + std::to_string(now.input_dim()));
   probe_->mutable_ensemble() = std::move(p);
-  set_estimate(e.labels, e.contradicted);
+  set_estimate(e.labels, e.contradicted, e.batch_quantile);
 }
 
-void HsbcLearner::set_estimate(int labels, int contradicted) {
+void HsbcLearner::set_estimate(int labels, int contradicted, double batch_quantile) {
+  estimate_.batch_quantile = batch_quantile;
   estimate_.labels = labels;
   estimate_.contradicted = contradicted;
   estimate_.rate = labels > 0 ? static_cast<double>(contradicted) / labels : 1.0;
@@ -381,7 +394,21 @@ UpdateStats HsbcLearner::update(int round) {
     const int counted = n == 0 ? 0 : std::max(1, static_cast<int>(std::ceil(s_.auto_share * n - 1e-9)));
     int against = 0;
     for (int i = 0; i < counted; ++i) against += margin[order[i]] <= 0 ? 1 : 0;
-    set_estimate(counted, against);
+    // every stored batch's share of contradicted labels (margins are in batch order), and their auto_quantile
+    std::vector<double> shares;
+    size_t at = 0;
+    for (const auto& b : probe_ ? probe_->packed() : packed_) {
+      int c = 0;
+      for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
+      shares.push_back(static_cast<double>(c) / b.pairs());
+    }
+    double q = 0;
+    if (!shares.empty() && s_.auto_quantile > 0) {
+      std::sort(shares.begin(), shares.end());
+      const size_t k = static_cast<size_t>(std::ceil(s_.auto_quantile * shares.size() - 1e-9));
+      q = shares[std::min(shares.size(), std::max<size_t>(k, 1)) - 1];
+    }
+    set_estimate(counted, against, q);
     probe_seconds = seconds_since(t0);
   }
   UpdateStats st = train(round);

@@ -208,7 +208,7 @@ UpdateStats RimeLearner::update(int round) {
       trusted_kl.push_back(kl);
     }
   }
-  const BtFit fit{s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
+  const BtFit fit{BtLoss::kCrossEntropy, 2, s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
   std::vector<double> losses(M, 0.0);
   if (!samples.empty()) {
     pool_->parallel_for(M, [&](int m, int) {

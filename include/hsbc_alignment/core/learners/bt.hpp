@@ -1,6 +1,7 @@
 #pragma once
 // The Bradley-Terry ensemble ("PEBBLE"'s reward model): each member trained on the logistic likelihood of the
-// labels, ties as 0.5. Registered as method "bt".
+// labels, ties as 0.5. Registered as method "bt"; with the paper's two robust losses in its place, as "mae" (mean
+// absolute error of the predicted probability) and "tce" (Taylor cross-entropy of order `order`, Feng et al. 2020).
 #include <memory>
 #include <string>
 #include <vector>
@@ -9,8 +10,14 @@
 
 namespace hsbc {
 
-/// BT's settings; section `bt:` (members and temperature come from the session and the task).
+/// The loss each pair's predicted probability P of its answer is trained on: -log P; 1 - P; sum_{i<=t} (1-P)^i / i.
+enum class BtLoss { kCrossEntropy, kMae, kTaylorCe };
+
+/// BT's settings; section `bt:` (`mae:`, `tce:`; members and temperature come from the session and the task).
 struct BtSettings : LearnerSettings {
+  std::string name = "bt";      // the method and its settings section
+  BtLoss loss = BtLoss::kCrossEntropy;
+  int tce_order = 2;            // tce only
   int members = 16;             // M (the session's)
   double temperature = 10.0;    // the task's bt_temperature: P(first) = sigmoid(temperature * (R0 - R1))
   double lr = 5e-3;
@@ -28,6 +35,8 @@ struct BtSettings : LearnerSettings {
 /// One Bradley-Terry fit: P(first) = sigmoid(temperature (R0 - R1)) with R a segment's mean reward, Adam from a
 /// fresh optimiser.
 struct BtFit {
+  BtLoss loss = BtLoss::kCrossEntropy;
+  int tce_order = 2;
   double temperature = 10.0;
   double lr = 5e-3;
   double weight_decay = 1e-3;
@@ -53,7 +62,7 @@ class BtLearner : public PreferenceLearner {
   UpdateStats update(int round) override;
   const RewardEnsemble& ensemble() const override { return ensemble_; }
   RewardEnsemble& mutable_ensemble() override { return ensemble_; }
-  std::string method() const override { return "bt"; }
+  std::string method() const override { return s_.name; }
 
  private:
   BtSettings s_;

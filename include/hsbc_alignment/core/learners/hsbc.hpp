@@ -18,10 +18,11 @@ struct HsbcSettings : LearnerSettings {
   /// labels (gamma_auto.md); gamma is then unused.
   bool gamma_auto = false;
   // gamma auto only:
-  int auto_members = 4;         // the probe: a small HSBC ensemble with a fixed, loose cut, trained on every batch
-  double auto_gamma = 0.5;      // the probe's gamma
+  int auto_members = 0;         // 0: the learner's own ensemble judges the labels; > 0: a probe of this many members
+  double auto_gamma = 0.5;      // the probe's gamma (an HSBC ensemble with a fixed cut, trained on every batch)
   double auto_z = 1.645;        // standard normal quantile of the estimate's one-sided upper bound (95 %)
-  double auto_share = 0.5;      // the part of the probe's labels counted: those whose pairs it orders most clearly
+  double auto_share = 1.0;      // the part of the labels counted: those whose pairs the reward orders most clearly
+  double auto_quantile = 0.9;   // the allowance covers this quantile of the batches' shares of contradicted labels
   double beta = 10.0;           // the task's soft-vote sharpness
   double kappa = 3.0;
   double mu = 0.75;
@@ -69,11 +70,13 @@ struct NoiseEstimate {
   int contradicted = 0;         // of them, those the probe's ensemble-mean reward orders the other way
   double rate = 1.0;            // contradicted / labels (1 with no label)
   double upper = 1.0;           // its one-sided Wilson upper bound
+  double batch_quantile = 1.0;  // the auto_quantile of the stored batches' shares of contradicted labels
 };
 /// The one-sided Wilson score upper bound of a binomial rate k / n at the standard normal quantile z (1 for n = 0).
 double wilson_upper(int k, int n, double z);
-/// The labels of a batch of n a member may contradict under gamma auto: floor(upper n) + 1 (the estimated count
-/// of false labels, rounded down, and one vote of slack), at most n.
+/// The labels of a batch of n a member may contradict under gamma auto by the mean: floor(upper n) + 1 (the
+/// estimated count of false labels, rounded down, and one vote of slack), at most n. (The learner's allowance is
+/// the larger of this and the batches' spread, HsbcLearner::allowed_misfits.)
 int auto_allowed_misfits(double upper, int n);
 
 /// floor((1 - gamma) n), robust to the rounding of 1 - gamma.
@@ -140,8 +143,8 @@ class HsbcLearner : public PreferenceLearner {
   const NoiseEstimate& noise_estimate() const { return estimate_; }
   /// gamma auto: the probe (nullptr otherwise).
   const HsbcLearner* probe() const { return probe_.get(); }
-  /// The labels of a batch of n a member may contradict: n - floor((1 - gamma) n), or under gamma auto the last
-  /// estimate's floor(upper n) + 1.
+  /// The labels of a batch of n a member may contradict: n - floor((1 - gamma) n), or under gamma auto the larger
+  /// of the last estimate's floor(upper n) + 1 and ceil(batch_quantile n), at most n / 2 (at least 1).
   int allowed_misfits(int n) const;
   const HsbcSettings& settings() const { return s_; }
   HsbcSettings& mutable_settings() { return s_; }
@@ -163,7 +166,7 @@ class HsbcLearner : public PreferenceLearner {
   /// Sets every stored batch's cut from allowed_misfits (gamma auto, after a new estimate).
   void recut();
   /// gamma auto: the estimate from the probe's counts, then recut().
-  void set_estimate(int labels, int contradicted);
+  void set_estimate(int labels, int contradicted, double batch_quantile);
   HsbcSettings s_;
   uint64_t seed_;
   ProbeHolder probe_;                               // gamma auto with auto_members > 0

@@ -1,6 +1,7 @@
-// RIME (src/core/learners/rime.cpp), reached through the registry as a session would: a label the ensemble is sure
-// is wrong is learnt reversed (where Bradley-Terry learns it as given), labels are kept whatever their answer
-// order, its state (the trust statistics) comes back exactly, and bad settings and state are refused by name.
+// The robust baselines, reached through the registry as a session would. RIME (src/core/learners/rime.cpp): a label
+// the ensemble is sure is wrong is learnt reversed (where Bradley-Terry learns it as given), its state (the trust
+// statistics) comes back exactly, bad settings and state are refused by name. MAE and t-CE (bt.cpp): labels the
+// ensemble is sure are wrong pull it far less than under cross-entropy.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -18,14 +19,14 @@ using hsbc_test::set_member;
 Segment seg(float x0) { return hsbc_test::constant_segment(kD, kL, x0); }
 
 // first: x0 = 1 (reward tanh(1) = 0.76), second: x0 = 0 (reward 0); answered SECOND: against a reward sure of FIRST
-std::vector<LabeledQuery> against_the_reward(int n) {
+std::vector<LabeledQuery> against_the_reward(int n, Answer a = Answer::kSecond) {
   std::vector<LabeledQuery> b;
   for (int i = 0; i < n; ++i) {
     LabeledQuery l;
     l.query.id = i;
     l.query.first = seg(1.f);
     l.query.second = seg(0.f);
-    l.answer = Answer::kSecond;
+    l.answer = a;
     b.push_back(l);
   }
   return b;
@@ -108,4 +109,43 @@ TEST(Rime, SettingsAreCheckedByName) {
     }
   }
   EXPECT_THROW(learner_settings("rime", {{"steps", "many"}}), std::invalid_argument);
+}
+
+// Half the labels contradict what the ensemble is sure of (x0 1 over 0 answered SECOND: P(label) = 5e-4), half
+// agree with what it only leans to (x0 0.3 over 0.2 answered FIRST: P = 0.72). Cross-entropy follows the sure-wrong
+// ones (its gradient there is ~1, against 0.28); MAE's and t-CE's vanish there (~P), so the others lead.
+TEST(RobustLosses, FollowTheLabelsTheEnsembleLeansToOverTheOnesItIsSureAreWrong) {
+  std::vector<LabeledQuery> b = against_the_reward(5);
+  for (int i = 0; i < 5; ++i) {
+    LabeledQuery l;
+    l.query.id = 5 + i;
+    l.query.first = seg(0.3f);
+    l.query.second = seg(0.2f);
+    l.answer = Answer::kFirst;
+    b.push_back(l);
+  }
+  std::map<std::string, double> change;  // of the margin of x0 = 1 over x0 = 0 after 20 steps
+  for (const std::string method : {"bt", "mae", "tce"}) {
+    auto l = make(method, {{"steps", "20"}});
+    EXPECT_EQ(l->method(), method);
+    for (int m = 0; m < 2; ++m) set_member(l->mutable_ensemble(), m, 1.f);
+    l->add_batch(b);
+    const double before = margin_of_first(*l);
+    l->update(0);
+    change[method] = margin_of_first(*l) - before;
+  }
+  EXPECT_LT(change["bt"], 0) << "cross-entropy did not follow the labels it was sure were wrong";
+  EXPECT_GT(change["mae"], 0);
+  EXPECT_GT(change["tce"], 0);
+  // t-CE of a high order is cross-entropy again
+  auto high = make("tce", {{"steps", "20"}, {"order", "3000"}});
+  for (int m = 0; m < 2; ++m) set_member(high->mutable_ensemble(), m, 1.f);
+  high->add_batch(b);
+  const double before = margin_of_first(*high);
+  high->update(0);
+  EXPECT_LT(margin_of_first(*high) - before, 0);
+  LearnerContext c;
+  c.input_dim = kD;
+  EXPECT_THROW(learner_settings("tce", {{"order", "0"}})->validate(c), std::invalid_argument);
+  EXPECT_THROW(learner_settings("mae", {{"order", "3"}}), std::invalid_argument);  // not a key of mae
 }
