@@ -3,7 +3,7 @@
 # reward one vote of slack per batch of 10 over the teacher's 2 false labels (set gamma at least one vote above the
 # share of false labels you expect, or let the learner estimate it: gamma: auto).
 task: cartpole            # a name under config/tasks/ or a path to a task YAML
-method: hsbc              # a learner: hsbc | bt (hsbc_session --learners)
+method: hsbc              # a learner: hsbc | bt | rime | mae | tce (hsbc_session --learners)
 teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp; none: people (or a node) answer
 gamma: 0.3               # a member may disagree with N - floor((1 - gamma) N) labels of each batch; auto: HSBC
                          # estimates the share of false labels and cuts every batch by it (README, "gamma auto")
