@@ -134,7 +134,7 @@ TEST(LearnerRegistry, SettingsByNameAreTypedAndExact) {
 TEST(LearnerRegistry, UnknownMethodsAndSectionsAreNamed) {
   const std::string cd = HSBC_TEST_CONFIG_DIR;
   const std::string m = error_of([&] { load_session(cd + "/session.yaml", {"method=dpo"}, cd); });
-  EXPECT_EQ(m.rfind("method: unknown method 'dpo' (registered: bt, counting_test, hsbc)", 0), 0u) << m;
+  EXPECT_EQ(m.rfind("method: unknown method 'dpo' (registered: bt, counting_test, hsbc, mae, rime, tce)", 0), 0u) << m;
   SessionConfig c = load_session(cd + "/session.yaml", {}, cd);
   c.learner_params["nope"]["x"] = "1";
   const std::string s = error_of([&] { c.validate(); });
