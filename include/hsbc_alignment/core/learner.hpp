@@ -3,14 +3,14 @@
 // session's `method` is looked up in. The session, the config loader, the nodes and the launch files only ever
 // pass the method's name and its settings section through; they never name a learner.
 //
-// Adding a learner (e.g. "rime"):
-//   1. src/core/learners/rime.cpp: a class derived from PreferenceLearner; a settings struct derived from
-//      LearnerSettings whose bind() names its keys (its YAML section `rime:` and the overrides `rime.KEY=VALUE`
-//      take exactly these), whose validate() names a bad field ("rime.KEY: ...") and whose make() builds the
-//      learner; at the end of the file `HSBC_REGISTER_LEARNER(rime, "one line for hsbc_session --learners",
-//      RimeSettings)`.
+// Adding a learner (e.g. "surf"; src/core/learners/rime.cpp is one with state of its own):
+//   1. src/core/learners/surf.cpp: a class derived from PreferenceLearner; a settings struct derived from
+//      LearnerSettings whose bind() names its keys (its YAML section `surf:` and the overrides `surf.KEY=VALUE`
+//      take exactly these), whose validate() names a bad field ("surf.KEY: ...") and whose make() builds the
+//      learner; at the end of the file `HSBC_REGISTER_LEARNER(surf, "one line for hsbc_session --learners",
+//      SurfSettings)`.
 //   2. add the file to hsbc_core's sources in CMakeLists.txt.
-// Then `method: rime` works everywhere a method is taken (hsbc_session, learn.launch method:=rime, bench/table.py),
+// Then `method: surf` works everywhere a method is taken (hsbc_session, learn.launch method:=surf, bench/table.py),
 // its settings are checked, listed by `hsbc_session --learners` and compared by checkpoints, and the session saves
 // and restores whatever save_state() returns, so resumes stay exact.
 #include <functional>
