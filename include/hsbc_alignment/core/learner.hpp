@@ -39,7 +39,8 @@ struct UpdateStats {
   /// HSBC: the gamma in force (gamma auto: allowed misfits / labels of the latest batch, which changes with the
   /// estimate); NaN for learners without a cut.
   double gamma = std::numeric_limits<double>::quiet_NaN();
-  /// HSBC gamma auto: the estimated share of false labels and its upper bound (noise_probe.hpp); NaN otherwise.
+  /// HSBC gamma auto: the estimated share of false labels and its upper bound (learners/gamma_auto.md); NaN
+  /// otherwise.
   double noise_estimate = std::numeric_limits<double>::quiet_NaN();
   double noise_upper = std::numeric_limits<double>::quiet_NaN();
 };

@@ -269,13 +269,7 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
   ++batches_;
 }
 
-double HsbcLearner::label_agreement() const {
-  int total = 0;
-  const int agree = agreeing_labels(total);
-  return total > 0 ? static_cast<double>(agree) / total : 1.0;
-}
-
-std::vector<float> HsbcLearner::label_margins() const {
+std::vector<float> HsbcLearner::mean_differences() const {
   std::vector<float> out;
   if (packed_.empty()) return out;
   MlpWorkspace ws;
@@ -284,25 +278,27 @@ std::vector<float> HsbcLearner::label_margins() const {
   std::vector<float> diff;
   for (const auto& b : packed_) {
     indexed_differences(b.pairs(), b.length, b.state.data(), r.data(), diff);
-    for (int j = 0; j < b.pairs(); ++j) out.push_back(b.sign[j] * diff[j]);
+    out.insert(out.end(), diff.begin(), diff.end());
   }
   return out;
 }
 
-int HsbcLearner::agreeing_labels(int& total) const {
-  total = 0;
-  if (packed_.empty()) return 0;
-  MlpWorkspace ws;
-  std::vector<float> r(static_cast<size_t>(states_.cols()));
-  ensemble_.forward_mean(states_, ws, r.data());
+double HsbcLearner::label_agreement() const {
+  if (packed_.empty()) return 1.0;
+  const std::vector<float> diff = mean_differences();
   int agree = 0;
-  std::vector<float> diff;
-  for (const auto& b : packed_) {
-    indexed_differences(b.pairs(), b.length, b.state.data(), r.data(), diff);
-    for (int j = 0; j < b.pairs(); ++j) agree += ((diff[j] > 0) == (b.sign[j] > 0)) ? 1 : 0;  // a tie: "second"
-    total += b.pairs();
-  }
-  return agree;
+  size_t i = 0;
+  for (const auto& b : packed_)
+    for (int j = 0; j < b.pairs(); ++j, ++i) agree += ((diff[i] > 0) == (b.sign[j] > 0)) ? 1 : 0;  // a tie: "second"
+  return static_cast<double>(agree) / static_cast<double>(diff.size());
+}
+
+std::vector<float> HsbcLearner::label_margins() const {
+  std::vector<float> out = mean_differences();
+  size_t i = 0;
+  for (const auto& b : packed_)
+    for (int j = 0; j < b.pairs(); ++j, ++i) out[i] *= b.sign[j];
+  return out;
 }
 
 void HsbcLearner::all_differences(int m, MlpWorkspace& ws, std::vector<std::vector<float>>& diffs) const {

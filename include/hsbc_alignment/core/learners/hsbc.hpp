@@ -122,9 +122,6 @@ class HsbcLearner : public PreferenceLearner {
   void load_state(const std::string& bytes) override;
   /// Same value as the generic version, from one ensemble-mean pass over the distinct stored states.
   double label_agreement() const override;
-  /// The stored cutting labels whose preferred segment has the higher ensemble-mean return (a tie: "second"), and
-  /// how many there are (total).
-  int agreeing_labels(int& total) const;
   /// For every stored cutting label, in order: the ensemble-mean return difference R(preferred) - R(other) (< 0:
   /// the mean reward contradicts the label).
   std::vector<float> label_margins() const;
@@ -153,6 +150,9 @@ class HsbcLearner : public PreferenceLearner {
   // The two trainers, one file each: they return the member's final surrogate loss and count its Adam steps.
   double train_reference(int m, int& steps);    // hsbc_reference_trainer.cpp
   double train_active_set(int m, int& steps);   // hsbc_active_set_trainer.cpp
+  /// R(first) - R(second) under the ensemble-mean reward for every stored cutting label, in batch order: one
+  /// ensemble-mean pass over the distinct stored states (label_agreement and label_margins read it).
+  std::vector<float> mean_differences() const;
   // Pieces both trainers use.
   /// One forward pass of member m over every distinct state (kept in ws), then every batch's return differences.
   void all_differences(int m, MlpWorkspace& ws, std::vector<std::vector<float>>& diffs) const;
