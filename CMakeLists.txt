@@ -28,7 +28,7 @@ find_package(muparser REQUIRED)   # declared ground-truth rewards (Debian's libm
 find_package(Threads REQUIRED)
 
 add_message_files(FILES Trajectory.msg Clip.msg ClipList.msg Segment.msg Query.msg QueryHeader.msg Answer.msg PendingQueries.msg RewardEnsemble.msg LearningStatus.msg)
-add_service_files(FILES SubmitQueries.srv ListPending.srv AnswerQuery.srv GetStatus.srv)
+add_service_files(FILES SubmitQueries.srv ListPending.srv AnswerQuery.srv GetAnswers.srv GetStatus.srv)
 add_action_files(FILES PlanTrajectory.action)
 generate_messages(DEPENDENCIES std_msgs actionlib_msgs)
 
@@ -139,6 +139,7 @@ install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_sessio
 catkin_install_python(PROGRAMS scripts/label_queries.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 install(FILES plugin_description.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(PROGRAMS scripts/respawn_node.py DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION}/scripts)  # the launch files' launch-prefix
 install(DIRECTORY config models launch rviz DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 # ---- tests: gtest tier (no ROS master needed)

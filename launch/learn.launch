@@ -5,7 +5,7 @@
      Defaults: cartpole, HSBC with gamma 0.3 (one vote of slack for 20 % false labels), a teacher flipping exactly 2 of every 10 labels (20 % false), headless.
      With teacher:=none the queries wait for a person: see scripts/ and `rosservice call /preference_server/answer`.
      The launch ends by itself, exit status 0, when the session is done: every other node ends once the learner's
-     status says done (or failed), then the learner ends. -->
+     status says done (or failed), then the learner ends. A node killed on the way is started again (respawn). -->
 <launch>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
@@ -29,20 +29,27 @@
   <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
   <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
   <arg name="bag" default=""/>  <!-- also write the preference dataset (queries and answers) to this bag file -->
+  <!-- a node that is killed or crashes is started again (scripts/respawn_node.py): the learner resumes from its
+       checkpoint, the server reopens its dataset, the teacher takes its answer stream back; false: it stays dead -->
+  <arg name="respawn" default="true"/>
+  <arg name="node_prefix" value="$(eval find('hsbc_alignment') + '/scripts/respawn_node.py' if respawn else '')"/>
+  <!-- the learner's: also ends the launch when the session has ended (a launch that started its own master would
+       otherwise stay up with it) -->
+  <arg name="learner_prefix" value="$(eval find('hsbc_alignment') + '/scripts/respawn_node.py --end-launch' + ('' if respawn else ' --max-restarts 0'))"/>
   <!-- the topic whose "done" ends the other nodes ("": they run until stopped) -->
   <arg name="session_status" default="/learner/status"/>
   <!-- the session's teacher setting: "none" when people answer (the task then needs no ground-truth reward) -->
   <arg name="session_teacher" value="$(arg teacher)"/>
   <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>
 
-  <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen">
+  <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen" launch-prefix="$(arg node_prefix)">
     <param name="dataset" value="$(arg session_dir)/preferences.log"/>
     <param name="sync" value="$(arg sync)"/>
     <param name="bag" value="$(arg bag)"/>
     <param name="session_status" value="$(arg session_status)"/>
   </node>
 
-  <node if="$(eval teacher != 'none')" pkg="hsbc_alignment" type="synthetic_teacher" name="synthetic_teacher" output="screen">
+  <node if="$(eval teacher != 'none')" pkg="hsbc_alignment" type="synthetic_teacher" name="synthetic_teacher" output="screen" launch-prefix="$(arg node_prefix)">
     <param name="teacher" value="$(arg teacher)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="delay" value="$(arg teacher_delay)"/>
@@ -57,9 +64,10 @@
     <arg name="threads" value="$(arg planner_threads)"/>
     <arg name="publish_rate" value="$(arg planner_rate)"/>
     <arg name="session_status" value="$(arg session_status)"/>
+    <arg name="node_prefix" value="$(arg node_prefix)"/>
   </include>
 
-  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">
+  <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" launch-prefix="$(arg learner_prefix)">
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
     <param name="ttl" value="$(arg ttl)"/>

@@ -24,6 +24,8 @@
   <arg name="args" default=""/>
   <arg name="ttl" default="0"/>
   <arg name="resume" default="false"/>
+  <arg name="respawn" default="true"/>  <!-- a killed node is started again (see learn.launch) -->
+  <arg name="node_prefix" value="$(eval find('hsbc_alignment') + '/scripts/respawn_node.py' if respawn else '')"/>
   <arg name="clip_dir" default="$(arg session_dir)/clips"/>
   <arg name="clip_format" default="gif"/>       <!-- gif | mp4 -->
   <arg name="clip_width" default="320"/>        <!-- of one segment's view -->
@@ -46,9 +48,10 @@
     <arg name="args" value="$(arg args)"/>
     <arg name="ttl" value="$(arg ttl)"/>
     <arg name="resume" value="$(arg resume)"/>
+    <arg name="respawn" value="$(arg respawn)"/>
   </include>
 
-  <node pkg="hsbc_alignment" type="clip_renderer" name="clip_renderer" output="screen">
+  <node pkg="hsbc_alignment" type="clip_renderer" name="clip_renderer" output="screen" launch-prefix="$(arg node_prefix)">
     <param name="config" value="$(arg config)"/>
     <param name="args" value="task=$(arg task) $(arg args)"/>
     <param name="clip_dir" value="$(arg clip_dir)"/>
@@ -59,7 +62,7 @@
     <param name="session_status" value="/learner/status"/>
   </node>
   <!-- the oldest pending query replayed in rviz's 3D view (rviz/human.rviz): both segments as markers, side by side -->
-  <node pkg="hsbc_alignment" type="query_markers" name="query_markers" output="screen">
+  <node pkg="hsbc_alignment" type="query_markers" name="query_markers" output="screen" launch-prefix="$(arg node_prefix)">
     <param name="config" value="$(arg config)"/>
     <param name="args" value="task=$(arg task) $(arg args)"/>
     <param name="fps" value="$(arg clip_fps)"/>

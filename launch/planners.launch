@@ -9,7 +9,8 @@
   <arg name="threads" default="2"/>
   <arg name="publish_rate" default="30"/>
   <arg name="session_status" default=""/>  <!-- e.g. /learner/status: the planners end when it says done -->
-  <node if="$(eval int(count) > 0)" pkg="hsbc_alignment" type="planner" name="planner_$(arg count)" output="screen">
+  <arg name="node_prefix" default=""/>  <!-- e.g. .../scripts/respawn_node.py: a killed planner is started again -->
+  <node if="$(eval int(count) > 0)" pkg="hsbc_alignment" type="planner" name="planner_$(arg count)" output="screen" launch-prefix="$(arg node_prefix)">
     <param name="config" value="$(arg config)"/>
     <param name="args" value="$(arg args)"/>
     <param name="threads" value="$(arg threads)"/>
@@ -23,5 +24,6 @@
     <arg name="threads" value="$(arg threads)"/>
     <arg name="publish_rate" value="$(arg publish_rate)"/>
     <arg name="session_status" value="$(arg session_status)"/>
+    <arg name="node_prefix" value="$(arg node_prefix)"/>
   </include>
 </launch>

@@ -232,7 +232,7 @@ PreferenceStore::PreferenceStore(const std::string& path, bool sync) : path_(pat
       expired_.erase(q.query.id);
     }
     for (const auto& a : c.answers) {
-      answered_[a.query.id] = a.answer;
+      answered_[a.query.id] = StoredAnswer{a.answer, a.answerer};
       pending_.erase(a.query.id);
     }
     for (int64_t id : c.expired)
@@ -328,7 +328,7 @@ PreferenceStore::Result PreferenceStore::answer(int64_t id, Answer a, const std:
     return {false, "invalid answer value"};
   append(format_answer_record(id, a, answerer, now));  // on disk before it is acknowledged
   pending_.erase(id);
-  answered_[id] = a;
+  answered_[id] = StoredAnswer{a, answerer};
   return {true, who + ": " + answer_name(a) + " recorded"};
 }
 
@@ -353,6 +353,11 @@ std::vector<const PendingQuery*> PreferenceStore::pending() const {
   std::vector<const PendingQuery*> out;
   for (const auto& kv : pending_) out.push_back(&kv.second);
   return out;
+}
+
+const PreferenceStore::StoredAnswer* PreferenceStore::find_answer(int64_t id) const {
+  auto it = answered_.find(id);
+  return it == answered_.end() ? nullptr : &it->second;
 }
 
 const PendingQuery* PreferenceStore::find_pending(int64_t id) const {

@@ -1,6 +1,8 @@
 #include "hsbc_alignment/core/teacher.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
@@ -65,6 +67,51 @@ Teacher::Teacher(const std::string& spec, uint64_t seed) : spec_(spec), rng_(mix
     if (stages_.empty() && !is_labeller(st.kind)) stages_.push_back(Stage{"oracle", 0});
     stages_.push_back(st);
   }
+}
+
+std::string Teacher::save_state() const {
+  const Rng::State st = rng_.state();
+  char b[320];
+  std::snprintf(b, sizeof b, "teacher_state 1 %016llx %016llx %016llx %016llx %d %a %a %lld",
+                static_cast<unsigned long long>(st.s[0]), static_cast<unsigned long long>(st.s[1]),
+                static_cast<unsigned long long>(st.s[2]), static_cast<unsigned long long>(st.s[3]), st.has_spare ? 1 : 0,
+                st.spare, seen_sum_, static_cast<long long>(seen_));
+  return b;
+}
+
+void Teacher::restore_state(const std::string& line) {
+  std::istringstream in(line);
+  std::string tag, spare, sum;
+  int version = 0, has_spare = -1;
+  long long seen = -1;
+  Rng::State st{};
+  in >> tag >> version;
+  if (tag != "teacher_state" || version != 1)
+    throw std::invalid_argument("teacher state: expected 'teacher_state 1 ...', got '" + line.substr(0, 40) + "'");
+  for (auto& w : st.s) {
+    std::string hex;
+    in >> hex;
+    char* end = nullptr;
+    w = std::strtoull(hex.c_str(), &end, 16);
+    if (hex.empty() || hex.size() > 16 || *end != '\0') throw std::invalid_argument("teacher state: bad generator word '" + hex + "'");
+  }
+  in >> has_spare >> spare >> sum >> seen;
+  auto number = [](const std::string& t, double& out) {
+    char* end = nullptr;
+    out = std::strtod(t.c_str(), &end);
+    return !t.empty() && *end == '\0';
+  };
+  double spare_v = 0, sum_v = 0;
+  std::string rest;
+  if (!in || (has_spare != 0 && has_spare != 1) || !number(spare, spare_v) || !number(sum, sum_v) || !std::isfinite(sum_v) ||
+      seen < 0 || (in >> rest))
+    throw std::invalid_argument("teacher state: malformed line '" + line + "'");
+  if ((st.s[0] | st.s[1] | st.s[2] | st.s[3]) == 0) throw std::invalid_argument("teacher state: an all-zero generator");
+  st.has_spare = has_spare == 1;
+  st.spare = spare_v;
+  rng_.set_state(st);
+  seen_sum_ = sum_v;
+  seen_ = seen;
 }
 
 std::vector<Answer> Teacher::answer(const std::vector<Query>& batch) {

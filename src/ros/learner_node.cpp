@@ -2,10 +2,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <limits>
 #include <sstream>
 
+#include <hsbc_alignment/GetAnswers.h>
 #include <hsbc_alignment/SubmitQueries.h>
 
 #include "hsbc_alignment/config/config_loader.hpp"
@@ -48,9 +50,17 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   server_ = param_or<std::string>(pnh, "server", "preference_server");
   ttl_ = param_or<double>(pnh, "ttl", 0.0);
   if (!(ttl_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("ttl") + " must be >= 0");
-  const bool resume = param_or<bool>(pnh, "resume", false);
+  bool resume = param_or<bool>(pnh, "resume", false);
+  answer_resync_ = param_or<double>(pnh, "answer_resync", 2.0);
+  if (!(answer_resync_ > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("answer_resync") + " must be > 0");
   wait_for_recorder_ = param_or<bool>(pnh, "wait_for_recorder", false);
   replay_path_ = param_or<std::string>(pnh, "replay", "");
+  const char* respawn = std::getenv("HSBC_RESPAWN");  // set by scripts/respawn_node.py when it restarts this node
+  const bool respawned = respawn != nullptr && *respawn != '\0';
+  if (respawned && replay_path_.empty() && !resume) {
+    ROS_WARN("learner: started again after it was killed (restart %s): resuming the session", respawn);
+    resume = true;
+  }
   if (!replay_path_.empty()) {
     if (resume) throw std::invalid_argument("parameters ~replay and ~resume exclude each other");
     replay_ = hsbc::recorded_rounds(is_bag_path(replay_path_) ? read_dataset_bag(replay_path_) : hsbc::read_dataset(replay_path_));
@@ -66,7 +76,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     settings << "config " << config << "\n";
     for (const auto& o : overrides) settings << o << "\n";
     const std::string settings_path = cfg_.output_dir + "/learner_args.txt";
-    if (!resume && hsbc::Session::holds_session(cfg_.output_dir))
+    if (!resume && !respawned && hsbc::Session::holds_session(cfg_.output_dir))  // a replay restarts from scratch
       throw std::invalid_argument("session_dir '" + cfg_.output_dir +
                                   "' already holds a session (rounds.csv); resume it (resume:=true) or choose another directory");
     if (resume) {
@@ -126,6 +136,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   answers_sub_ = nh.subscribe(server_ + "/answers", 1000, &LearnerNode::on_answer, this);
   pending_sub_ = nh.subscribe(server_ + "/pending_queries", 10, &LearnerNode::on_pending, this);
   submit_client_ = nh.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
+  get_answers_client_ = nh.serviceClient<hsbc_alignment::GetAnswers>(server_ + "/get_answers");
   ensemble_snapshot_ = std::make_unique<hsbc::RewardEnsemble>(session_->learner().ensemble());
   status_.round = session_->rounds_done();
   set_state("starting", (resumed.empty() ? "" : resumed + "; ") + "waiting for " + server_);
@@ -216,14 +227,33 @@ bool LearnerNode::submit(const std::vector<hsbc::Query>& qs, int64_t group) {
   for (const auto& q : qs) srv.request.queries.push_back(to_msg(q));
   srv.request.group = group;
   srv.request.ttl = ttl_;
-  if (!submit_client_.isValid())
-    submit_client_ = nh_.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
   if (!submit_client_.call(srv)) {
     ROS_WARN_THROTTLE(5, "learner: %s/submit unavailable; retrying", server_.c_str());
+    // a persistent client keeps its broken link (a server that was restarted): a new one looks the server up again
+    submit_client_ = nh_.serviceClient<hsbc_alignment::SubmitQueries>(server_ + "/submit", true);
     return false;
   }
   if (!srv.response.success) throw std::runtime_error("the preference server refused queries: " + srv.response.message);
   return true;
+}
+
+void LearnerNode::resync_answers() {
+  hsbc_alignment::GetAnswers srv;
+  srv.request.query_ids = session_->outstanding_ids();
+  if (srv.request.query_ids.empty() || !get_answers_client_.call(srv)) return;  // no server now: the next wait asks again
+  if (srv.response.answers.empty()) return;
+  {
+    std::lock_guard<std::mutex> lk(ev_mu_);
+    for (const auto& m : srv.response.answers) {
+      Event e;
+      if (!from_answer_code(m.answer, e.answer)) continue;
+      e.id = m.query_id;
+      e.answerer = m.answerer;
+      events_.push_back(std::move(e));
+    }
+  }
+  ROS_INFO("learner: %zu answers taken from %s/get_answers (missed on %s/answers)", srv.response.answers.size(),
+           server_.c_str(), server_.c_str());
 }
 
 void LearnerNode::collect_answers() {
@@ -338,7 +368,12 @@ int LearnerNode::run() {
       }
       set_state("asking");
       std::vector<hsbc::Query> unsent;
+      ros::WallTime last_news = ros::WallTime::now();
       while (ros::ok()) {
+        {
+          std::lock_guard<std::mutex> lk(ev_mu_);
+          if (!events_.empty()) last_news = ros::WallTime::now();
+        }
         collect_answers();
         if (session_->batch_complete()) break;
         if (unsent.empty()) unsent = recorded_.give(*session_, session_->next_queries());
@@ -351,6 +386,11 @@ int LearnerNode::run() {
           } else {
             ros::WallDuration(0.2).sleep();
           }
+          continue;
+        }
+        if ((ros::WallTime::now() - last_news).toSec() >= answer_resync_) {
+          resync_answers();
+          last_news = ros::WallTime::now();
           continue;
         }
         std::unique_lock<std::mutex> lk(ev_mu_);

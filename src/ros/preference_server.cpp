@@ -28,6 +28,7 @@ PreferenceServer::PreferenceServer(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
   submit_srv_ = pnh.advertiseService("submit", &PreferenceServer::on_submit, this);
   pending_srv_ = pnh.advertiseService("pending", &PreferenceServer::on_pending, this);
   answer_srv_ = pnh.advertiseService("answer", &PreferenceServer::on_answer, this);
+  get_answers_srv_ = pnh.advertiseService("get_answers", &PreferenceServer::on_get_answers, this);
   {
     std::lock_guard<std::mutex> lk(mu_);
     publish_pending_locked();
@@ -116,6 +117,21 @@ bool PreferenceServer::on_answer(hsbc_alignment::AnswerQuery::Request& req, hsbc
     write_bag(m);
     dirty_ = true;
   }
+  return true;
+}
+
+bool PreferenceServer::on_get_answers(hsbc_alignment::GetAnswers::Request& req, hsbc_alignment::GetAnswers::Response& res) {
+  std::lock_guard<std::mutex> lk(mu_);
+  const ros::Time now = ros::Time::now();
+  for (int64_t id : req.query_ids)
+    if (const auto* a = store_->find_answer(id)) {
+      hsbc_alignment::Answer m;
+      m.query_id = id;
+      m.answer = to_answer_code(a->answer);
+      m.answerer = a->answerer;
+      m.stamp = now;
+      res.answers.push_back(m);
+    }
   return true;
 }
 

@@ -2,13 +2,16 @@
 
 #include <hsbc_alignment/AnswerQuery.h>
 
+#include <cstdlib>
+#include <sstream>
+
 #include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
 
 namespace hsbc_ros {
 
-SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) {
+SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) : pnh_(pnh) {
   const std::string spec = required_param<std::string>(pnh, "teacher");
   const int seed = param_or<int>(pnh, "seed", 1);
   if (seed < 0) throw std::invalid_argument("parameter " + pnh.resolveName("seed") + " must be >= 0");
@@ -22,6 +25,33 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) {
     teacher_ = std::make_unique<hsbc::Teacher>(spec, hsbc::Session::teacher_seed(static_cast<uint64_t>(seed)));
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument("parameter " + pnh.resolveName("teacher") + ": " + e.what());
+  }
+  const char* respawn = std::getenv("HSBC_RESPAWN");
+  std::string state;
+  if (respawn != nullptr && *respawn != '\0' && pnh.getParam("state", state)) {
+    std::istringstream in(state);
+    std::string line, word;
+    std::getline(in, line);
+    try {
+      teacher_->restore_state(line);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument("parameter " + pnh.resolveName("state") + ": " + e.what());
+    }
+    in >> word >> taken_;
+    if (word != "taken" || taken_ < 0) throw std::invalid_argument("parameter " + pnh.resolveName("state") + ": no 'taken N'");
+    in >> word;
+    for (long long id; in >> id;) {
+      int code = -1;
+      hsbc::Answer a;
+      in >> code;
+      if (!in || code < 0 || !from_answer_code(static_cast<uint8_t>(code), a))
+        throw std::invalid_argument("parameter " + pnh.resolveName("state") + ": bad answer of query " + std::to_string(id));
+      restored_[id] = a;
+    }
+    ROS_WARN("synthetic_teacher: started again after it was killed (restart %s): answer stream restored (%d answers "
+             "given, %zu of the interrupted batch kept)", respawn, taken_, restored_.size());
+  } else {
+    pnh.deleteParam("state");  // a stale state of an earlier launch on the same master
   }
   answer_client_ = nh.serviceClient<hsbc_alignment::AnswerQuery>(server + "/answer", /*persistent=*/true);
   sub_ = nh.subscribe(server + "/pending_queries", 10, &SyntheticTeacher::on_pending, this);
@@ -46,6 +76,13 @@ void SyntheticTeacher::on_pending(const hsbc_alignment::PendingQueries::ConstPtr
   }
 }
 
+void SyntheticTeacher::save_state(const std::vector<std::pair<int64_t, hsbc::Answer>>& batch) {
+  std::ostringstream os;
+  os << teacher_->save_state() << "\ntaken " << taken_ << "\nanswers";
+  for (const auto& kv : batch) os << ' ' << kv.first << ' ' << static_cast<int>(to_answer_code(kv.second));
+  pnh_.setParam("state", os.str());
+}
+
 void SyntheticTeacher::on_timer(const ros::TimerEvent&) {
   // answers whose call failed go first, in order; then the oldest group (the teacher's random stream then follows
   // the learner's order)
@@ -59,6 +96,13 @@ void SyntheticTeacher::on_timer(const ros::TimerEvent&) {
       auto it = groups_.begin();
       if ((ros::WallTime::now() - first_seen_[it->first]).toSec() < delay_) return;
       for (auto& kv : it->second) {
+        auto r = restored_.find(kv.first);
+        if (r != restored_.end()) {  // answered before the restart: the same answer again (the server may have it)
+          todo.emplace_back(kv.first, r->second);
+          done_.insert(kv.first);
+          restored_.erase(r);
+          continue;
+        }
         if (limit_ > 0 && taken_ >= limit_) {  // the rest is for people
           if (!said_limit_) ROS_INFO("synthetic_teacher: gave its %d answers; the rest are left to people", limit_);
           said_limit_ = true;
@@ -71,14 +115,19 @@ void SyntheticTeacher::on_timer(const ros::TimerEvent&) {
       first_seen_.erase(it->first);
       groups_.erase(it);
       for (const auto& q : batch) done_.insert(q.id);
-      if (batch.empty()) return;
+      if (batch.empty() && todo.empty()) return;
     }
-    try {
-      const auto answers = teacher_->answer(batch);
-      for (size_t i = 0; i < batch.size(); ++i) todo.emplace_back(batch[i].id, answers[i]);
-    } catch (const std::exception& e) {
-      ROS_ERROR("synthetic_teacher: cannot answer: %s", e.what());
-      return;
+    if (!batch.empty()) {
+      try {
+        const auto answers = teacher_->answer(batch);
+        std::vector<std::pair<int64_t, hsbc::Answer>> given;
+        for (size_t i = 0; i < batch.size(); ++i) given.emplace_back(batch[i].id, answers[i]);
+        save_state(given);  // before any is sent: a restart sends the rest of these, not new draws
+        todo.insert(todo.end(), given.begin(), given.end());
+      } catch (const std::exception& e) {
+        ROS_ERROR("synthetic_teacher: cannot answer: %s", e.what());
+        return;
+      }
     }
   }
   while (!todo.empty()) {
@@ -86,10 +135,10 @@ void SyntheticTeacher::on_timer(const ros::TimerEvent&) {
     srv.request.query_id = todo.front().first;
     srv.request.answer = to_answer_code(todo.front().second);
     srv.request.answerer = answerer_;
-    if (!answer_client_.isValid())
-      answer_client_ = ros::NodeHandle().serviceClient<hsbc_alignment::AnswerQuery>(answer_client_.getService(), true);
     if (!answer_client_.call(srv)) {
       ROS_ERROR_THROTTLE(5, "synthetic_teacher: answer service %s unavailable; will retry", answer_client_.getService().c_str());
+      // a persistent client keeps its broken link (a server that was restarted): a new one looks the server up again
+      answer_client_ = ros::NodeHandle().serviceClient<hsbc_alignment::AnswerQuery>(answer_client_.getService(), true);
       retry_ = std::move(todo);
       return;
     }

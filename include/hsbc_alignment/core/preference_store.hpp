@@ -47,6 +47,10 @@ class PreferenceStore {
     bool ok = false;
     std::string message;
   };
+  struct StoredAnswer {
+    Answer answer = Answer::kFirst;
+    std::string answerer;
+  };
   /// Opens (creating, or appending to) the dataset at path; queries already in it that were neither answered nor
   /// expired become pending again. Throws std::runtime_error naming the path when it cannot be opened.
   explicit PreferenceStore(const std::string& path, bool sync = false);
@@ -67,6 +71,8 @@ class PreferenceStore {
   std::vector<const PendingQuery*> pending() const;
   const PendingQuery* find_pending(int64_t id) const;
   bool is_answered(int64_t id) const { return answered_.count(id) > 0; }
+  /// The accepted answer to a query, or null (not answered, or unknown).
+  const StoredAnswer* find_answer(int64_t id) const;
   size_t answered_count() const { return answered_.size(); }
   const std::string& path() const { return path_; }
 
@@ -76,7 +82,7 @@ class PreferenceStore {
   bool sync_;
   int fd_ = -1;
   std::map<int64_t, PendingQuery> pending_;
-  std::map<int64_t, Answer> answered_;
+  std::map<int64_t, StoredAnswer> answered_;
   std::map<int64_t, int> expired_;
 };
 

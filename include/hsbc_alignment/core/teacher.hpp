@@ -49,6 +49,11 @@ class Teacher {
   double seen_return_sum() const { return seen_sum_; }
   int64_t seen_segments() const { return seen_; }
   void set_seen(double return_sum, int64_t segments) { seen_sum_ = return_sum, seen_ = segments; }
+  /// The same state as one line of text (a teacher node keeps it where a restarted teacher finds it):
+  /// restore_state(save_state()) continues the answer stream exactly. restore_state throws std::invalid_argument
+  /// naming what is wrong with a malformed line, changing nothing.
+  std::string save_state() const;
+  void restore_state(const std::string& line);
 
  private:
   std::string spec_;

@@ -5,7 +5,11 @@
 //   params    ~config (session YAML; default: the package's config/session.yaml), ~args (overrides, the session
 //             executable's "key=value ..." syntax, e.g. "task=cartpole teacher=flips:2 seed=3"), ~session_dir
 //             (overrides output_dir), ~server (default "preference_server"), ~ttl (s a query stays asked; 0: never),
-//             ~resume (bool: continue the session in session_dir after a crash or a kill), ~dataset (the server's
+//             ~resume (bool: continue the session in session_dir after a crash or a kill; also implied when the
+//             environment variable HSBC_RESPAWN is set, as scripts/respawn_node.py does when it starts a killed
+//             learner again), ~answer_resync (s without news while answers are outstanding before the learner asks
+//             the server's ~get_answers for them, so that an answer missed on ~answers is not waited for forever;
+//             default 2), ~dataset (the server's
 //             dataset; default <session_dir>/preferences.log), ~replay (a recorded preference dataset: learn
 //             from its answers, round by round as they were asked, instead of asking; no server needed),
 //             ~planners (int, default 0: plan in this process; N: the planner nodes planner_1 .. planner_N, see
@@ -67,6 +71,7 @@ class LearnerNode {
   bool on_save(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res);
 
   bool submit(const std::vector<hsbc::Query>& qs, int64_t group);
+  void resync_answers();  // the server's record of the outstanding queries' answers, queued as events
   void collect_answers();
   int finish();  // final evaluation and summary; the exit code
   void set_state(const std::string& state, const std::string& message = "");
@@ -83,7 +88,8 @@ class LearnerNode {
   ros::Subscriber answers_sub_, pending_sub_;
   ros::Publisher status_pub_, ensemble_pub_;
   ros::ServiceServer status_srv_, pause_srv_, save_srv_;
-  ros::ServiceClient submit_client_;
+  ros::ServiceClient submit_client_, get_answers_client_;
+  double answer_resync_ = 2.0;
 
   std::mutex ev_mu_;
   std::condition_variable ev_cv_;

@@ -3,7 +3,8 @@
 // labelling script, the synthetic teacher) through one service. Every query and answer is in the session's
 // preference dataset on disk before the call returns. Callbacks never wait for a human: the learner submits and
 // later hears the answers on ~answers.
-//   services  ~submit (SubmitQueries), ~pending (ListPending), ~answer (AnswerQuery)
+//   services  ~submit (SubmitQueries), ~pending (ListPending), ~answer (AnswerQuery), ~get_answers (GetAnswers: the
+//             accepted answers to given ids, for a learner that missed some on ~answers)
 //   topics    ~pending_queries (PendingQueries, latched), ~answers (Answer, every accepted answer), ~queries (Query,
 //             every accepted submission): ~queries and ~answers are the dataset as a stream
 //   params    ~dataset (path, required), ~sync (bool, fdatasync every record; default false),
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include <hsbc_alignment/AnswerQuery.h>
+#include <hsbc_alignment/GetAnswers.h>
 #include <hsbc_alignment/ListPending.h>
 #include <hsbc_alignment/SubmitQueries.h>
 
@@ -34,6 +36,7 @@ class PreferenceServer {
   bool on_submit(hsbc_alignment::SubmitQueries::Request& req, hsbc_alignment::SubmitQueries::Response& res);
   bool on_pending(hsbc_alignment::ListPending::Request& req, hsbc_alignment::ListPending::Response& res);
   bool on_answer(hsbc_alignment::AnswerQuery::Request& req, hsbc_alignment::AnswerQuery::Response& res);
+  bool on_get_answers(hsbc_alignment::GetAnswers::Request& req, hsbc_alignment::GetAnswers::Response& res);
   void on_timer(const ros::TimerEvent&);
   void publish_pending_locked();
   template <class Msg>
@@ -43,7 +46,7 @@ class PreferenceServer {
   std::mutex mu_;
   std::unique_ptr<hsbc::PreferenceStore> store_;
   std::unique_ptr<DatasetBagWriter> bag_;
-  ros::ServiceServer submit_srv_, pending_srv_, answer_srv_;
+  ros::ServiceServer submit_srv_, pending_srv_, answer_srv_, get_answers_srv_;
   ros::Publisher pending_pub_, answers_pub_, queries_pub_;
   ros::Timer timer_;
   bool dirty_ = true;

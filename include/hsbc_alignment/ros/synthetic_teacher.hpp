@@ -8,6 +8,10 @@
 //               default 1), ~delay (s per group before answering, default 0), ~server (default "preference_server"),
 //               ~answerer (default "teacher:<spec>"), ~limit (answer only the first this many queries, then leave
 //               the rest to people: the paper's protocol of simulated labels first; default 0: no limit)
+// The teacher keeps its answer stream's state in the parameter ~state (the generator, the returns seen, the answers
+// of the batch it is giving) before it sends a batch's answers. Started again after a kill (HSBC_RESPAWN set, see
+// scripts/respawn_node.py), it takes the state back and sends the rest of that batch's answers as they were, so the
+// session's labels are those of an uninterrupted one; started otherwise, it clears a stale ~state.
 #include <ros/ros.h>
 
 #include <deque>
@@ -29,6 +33,7 @@ class SyntheticTeacher {
  private:
   void on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m);
   void on_timer(const ros::TimerEvent&);
+  void save_state(const std::vector<std::pair<int64_t, hsbc::Answer>>& batch);
 
   std::unique_ptr<hsbc::Teacher> teacher_;
   std::string answerer_;
@@ -41,6 +46,8 @@ class SyntheticTeacher {
   std::map<int64_t, ros::WallTime> first_seen_;
   std::set<int64_t> done_;                                     // ids answered (or refused) already
   std::deque<std::pair<int64_t, hsbc::Answer>> retry_;          // answers the server could not be reached for
+  std::map<int64_t, hsbc::Answer> restored_;                   // a restarted teacher: the interrupted batch's answers
+  ros::NodeHandle pnh_;
   long answered_ = 0;
   int limit_ = 0, taken_ = 0;
   bool said_limit_ = false;
