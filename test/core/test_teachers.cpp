@@ -167,3 +167,51 @@ TEST(Teacher, BadSpecificationsNameTheProblem) {
     }
   }
 }
+
+TEST(Teacher, SavedStateContinuesTheAnswerStreamExactly) {
+  // a restarted teacher node takes its state back: the answers after it are those of the uninterrupted teacher
+  for (const char* spec : {"flips:3", "stoc:5+mistake:0.2", "oracle+equal:0.1+mistake:0.3"}) {
+    const auto qs = known(200, 5);
+    Teacher whole(spec, 11), first(spec, 11);
+    std::vector<Answer> expected, got;
+    for (int b = 0; b < 20; ++b) {
+      const std::vector<Query> batch(qs.begin() + b * 10, qs.begin() + b * 10 + 10);
+      for (Answer a : whole.answer(batch)) expected.push_back(a);
+      if (b < 7) {
+        for (Answer a : first.answer(batch)) got.push_back(a);
+      } else {
+        if (b == 7) {  // "killed" after 7 batches: a new teacher, same spec, another seed, then the saved state
+          Teacher restarted(spec, 999);
+          restarted.restore_state(first.save_state());
+          first = restarted;
+        }
+        for (Answer a : first.answer(batch)) got.push_back(a);
+      }
+    }
+    EXPECT_EQ(got, expected) << spec;
+    EXPECT_EQ(first.seen_segments(), whole.seen_segments()) << spec;
+    EXPECT_EQ(first.seen_return_sum(), whole.seen_return_sum()) << spec;
+  }
+}
+
+TEST(Teacher, MalformedSavedStateIsRefusedAndChangesNothing) {
+  Teacher t("mistake:0.2", 3);
+  const auto qs = known(10, 1);
+  t.answer(qs);
+  const std::string good = t.save_state();
+  for (const std::string bad : {std::string(""), std::string("teacher_state 2 1 2 3 4 0 0x0p+0 0x0p+0 0"),
+                                std::string("teacher_state 1 1 2 3"), std::string("teacher_state 1 zz 2 3 4 0 0x0p+0 0x0p+0 0"),
+                                std::string("teacher_state 1 0 0 0 0 0 0x0p+0 0x0p+0 0"),
+                                std::string("teacher_state 1 1 2 3 4 2 0x0p+0 0x0p+0 0"),
+                                std::string("teacher_state 1 1 2 3 4 0 0x0p+0 nan 0"),
+                                std::string("teacher_state 1 1 2 3 4 0 0x0p+0 0x0p+0 -1"),
+                                good + " extra"}) {
+    try {
+      t.restore_state(bad);
+      ADD_FAILURE() << "accepted '" << bad << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("teacher state"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(t.save_state(), good) << bad;
+  }
+}
