@@ -6,9 +6,10 @@ and counts how the session ends, against an uninterrupted one.
 
 Each session is `scripts/run_session.sh` (HSBC_NO_SETUP=1: the build must exist) with a master of its own on a
 private port, a short cart-pole session (12 rounds of 10 labels, small planners). For each target: one
-uninterrupted reference session, then --kills sessions, each killing the target once, at a moment drawn uniformly
-from 0.5 s after the target came up in the reference session to 0.75 of the way to its end there (the time it was
-last registered), counted from the session's start (the draw's seed is recorded).
+uninterrupted reference session, then --kills sessions, each killing the target once, at a moment of the session's
+progress drawn with a recorded seed: a number of answers A uniform in [0, all of them] and a delay uniform in
+[0, 2] s: the kill comes that long after the dataset first holds A answers (so it may fall in the random rounds,
+while queries wait, in training, or in the final evaluation, whatever the machine's speed).
 Targets: learner, preference_server, planner_1, synthetic_teacher, clip_renderer (learn_human.launch with the
 teacher answering every query), master (the rosmaster process run_session.sh keeps up).
 
@@ -106,9 +107,18 @@ def same_file(a, b):
         return False
 
 
-def run_session(target, session_dir, port, args, kill_after=None, log_path=None):
-    """Runs one session; kills the target kill_after s after the session's start (once it is up). Returns a dict of
-    what happened: exit status, wall time, when the target was up and when it was killed."""
+def answers_on_disk(path):
+    try:
+        with open(path, "rb") as f:
+            return sum(1 for line in f if line.startswith(b"A "))
+    except OSError:
+        return 0
+
+
+def run_session(target, session_dir, port, args, kill=None, log_path=None):
+    """Runs one session. kill = (answers, delay): the target is killed `delay` s after the dataset first holds that
+    many answers (and the target is up). Returns a dict of what happened: exit status, wall time, when the target
+    was up, when it was killed, and the answers on disk then."""
     shutil.rmtree(session_dir, ignore_errors=True)
     os.makedirs(os.path.dirname(session_dir), exist_ok=True)
     env = dict(os.environ, HSBC_NO_SETUP="1", ROS_MASTER_URI="http://localhost:%d" % port,
@@ -118,19 +128,21 @@ def run_session(target, session_dir, port, args, kill_after=None, log_path=None)
     t0 = time.monotonic()
     p = subprocess.Popen(session_command(target, session_dir, args.rounds, args.session_seed), env=env, stdout=log,
                          stderr=subprocess.STDOUT, start_new_session=True)
-    res = {"killed_at": None, "pid": None, "up_at": None, "last_seen": None}
+    res = {"killed_at": None, "pid": None, "up_at": None, "answers_at_kill": None}
     master_uri = "http://localhost:%d" % port
+    dataset = os.path.join(session_dir, "preferences.log")
     try:
-        # until the target is up (and, with kill_after, until the kill): poll the master for its pid
-        while p.poll() is None and time.monotonic() - t0 < args.timeout:
+        reached = None  # when the dataset first held kill[0] answers
+        while kill is not None and p.poll() is None and time.monotonic() - t0 < args.timeout:
             pid = master_pid(port) if target == "master" else node_pid(master_uri, target)
             if pid and res["up_at"] is None:
                 res["up_at"] = time.monotonic() - t0
-            if pid:
-                res["last_seen"] = time.monotonic() - t0
-            if pid and kill_after is not None and time.monotonic() - t0 >= kill_after:
+            if reached is None and answers_on_disk(dataset) >= kill[0]:
+                reached = time.monotonic()
+            if pid and reached is not None and time.monotonic() - reached >= kill[1]:
+                n = answers_on_disk(dataset)
                 os.kill(pid, signal.SIGKILL)
-                res["killed_at"], res["pid"] = time.monotonic() - t0, pid
+                res["killed_at"], res["pid"], res["answers_at_kill"] = time.monotonic() - t0, pid, n
                 break
             time.sleep(0.05)
         try:
@@ -208,17 +220,16 @@ def main(argv):
         if ref["rc"] != 0 or ref["hung"]:
             sys.exit("faults: the uninterrupted %s session did not end cleanly (exit %s); see %s" % (t, ref["rc"], ref_log))
         ref_labels = label_ids(os.path.join(ref_dir, "labels.csv"))
+        total = answers_on_disk(os.path.join(ref_dir, "preferences.log"))
         print("%s: reference session %.1f s" % (t, ref["wall"]), flush=True)
         outcomes = collections.Counter()
         lost_s = []
         for k in range(1, args.kills + 1):
             rng = random.Random("%d/%s/%d" % (args.seed, t, k))
-            lo = (ref["up_at"] or 0) + 0.5
-            hi = (ref["up_at"] or 0) + 0.75 * ((ref["last_seen"] or ref["wall"]) - (ref["up_at"] or 0))
-            at = rng.uniform(lo, max(lo, hi))
+            at = (rng.randint(0, total), rng.uniform(0.0, 2.0))
             d = os.path.join(args.work, t, "kill%02d" % k)
             log_path = d + ".log"
-            r = run_session(t, d, args.port, args, kill_after=at, log_path=log_path)
+            r = run_session(t, d, args.port, args, kill=at, log_path=log_path)
             answered, repeated = dataset_counts(os.path.join(d, "preferences.log"))
             lost = len([i for i in ref_labels if i and i not in answered]) if not r["hung"] else None
             if r["killed_at"] is None:
@@ -235,14 +246,17 @@ def main(argv):
             outcomes[outcome] += 1
             if outcome in ("same", "different"):
                 lost_s.append(r["wall"] - ref["wall"])
-            row = {"target": t, "kill": k, "seed": "%d/%s/%d" % (args.seed, t, k), "kill_after_s": "%.2f" % at,
+            row = {"target": t, "kill": k, "seed": "%d/%s/%d" % (args.seed, t, k), "kill_after_answers": at[0],
+                   "then_s": "%.2f" % at[1],
+                   "answers_at_kill": "" if r["answers_at_kill"] is None else r["answers_at_kill"],
                    "killed_at_s": "" if r["killed_at"] is None else "%.2f" % r["killed_at"], "outcome": outcome,
                    "exit": r["rc"], "wall_s": "%.1f" % r["wall"], "seconds_lost": "%.1f" % (r["wall"] - ref["wall"]),
                    "restarts": restarts(log_path), "answers_lost": "" if lost is None else lost,
                    "asked_twice": repeated, "second_answers_refused": count_refused_repeats(log_path)}
             rows.append(row)
-            print("  kill %d at %.1f s: %s (exit %s, %.1f s, %s answers lost, %d asked twice)" %
-                  (k, r["killed_at"] or -1, outcome, r["rc"], r["wall"], row["answers_lost"], repeated), flush=True)
+            print("  kill %d at %.1f s (%s answers on disk): %s (exit %s, %.1f s, %s answers lost, %d asked twice)" %
+                  (k, r["killed_at"] or -1, row["answers_at_kill"], outcome, r["rc"], r["wall"], row["answers_lost"],
+                   repeated), flush=True)
             if outcome == "same":
                 shutil.rmtree(d, ignore_errors=True)
         mean = lambda v: sum(v) / len(v) if v else float("nan")  # noqa: E731

@@ -70,7 +70,9 @@ void SessionConfig::validate() const {
   if (eval_every < 0) bad("eval_every", "must be >= 0");
   if (buffer_resample < 0) bad("buffer_resample", "must be >= 0");
   if (eval_rollouts < 1) bad("eval_rollouts", "must be >= 1");
-  if (noise_start < 0 || noise_decay < 0 || noise_floor < 0) bad("noise", "start, decay and floor must be >= 0");
+  for (const auto& [name, v] : {std::pair<const char*, double>{"noise.start", noise_start}, {"noise.decay", noise_decay},
+                                {"noise.floor", noise_floor}})
+    if (!(v >= 0) || !std::isfinite(v)) bad(name, "must be finite and >= 0");
   if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
   for (const auto& section : learner_params) {
     if (!find_learner(section.first))

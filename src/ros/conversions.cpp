@@ -1,5 +1,6 @@
 #include "hsbc_alignment/ros/conversions.hpp"
 
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -214,9 +215,16 @@ hsbc::RolloutRequest from_goal(const hsbc_alignment::PlanTrajectoryGoal& g, std:
     case G::RANDOM: r.mode = hsbc::PolicyMode::kRandom; break;
     default: bad("goal.reward", "unknown value " + std::to_string(g.reward) + " (ENSEMBLE 0, GROUND_TRUTH 1, RANDOM 2)");
   }
-  if (g.length < 1) bad("goal.length", "must be >= 1");
-  if (!(g.exploration_noise >= 0)) bad("goal.exploration_noise", "must be >= 0");
+  // upper bounds far above any task's, so that a mistyped goal is refused instead of exhausting the planner's memory
+  if (g.length < 1 || g.length > 1000000) bad("goal.length", "must be in [1, 1000000]");
+  if (!(g.exploration_noise >= 0) || !std::isfinite(g.exploration_noise)) bad("goal.exploration_noise", "must be finite and >= 0");
   if (g.start_qpos.empty() != g.start_qvel.empty()) bad("goal.start_qpos/start_qvel", "give both or neither");
+  for (double v : g.start_qpos)
+    if (!std::isfinite(v)) bad("goal.start_qpos", "must be finite");
+  for (double v : g.start_qvel)
+    if (!std::isfinite(v)) bad("goal.start_qvel", "must be finite");
+  if (g.samples > 1000000) bad("goal.samples", "must be <= 1000000");
+  if (g.horizon > 100000) bad("goal.horizon", "must be <= 100000");
   r.seed = g.seed;
   r.length = g.length;
   r.exploration_noise = g.exploration_noise;

@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/learner.hpp"
 #include "run_command.hpp"
 
 using namespace hsbc;
@@ -130,4 +132,47 @@ TEST(SessionExecutable, BadInputExitsNonZeroWithAMessage) {
   EXPECT_NE(r.output.find("bad.xml"), std::string::npos) << r.output;
   r = run_session("--bogus-flag");
   EXPECT_EQ(r.status, 2) << r.output;
+}
+
+TEST(Config, EveryKeyRefusesWrongTypesAndNumbersThatAreNotFinite) {
+  // every session key, every key of every learner's section and the task keys a session overrides, each given a
+  // word, NaN and infinities (as words and as YAML's .nan / .inf), an overflowing number, a list, a map and -1: a
+  // number key takes none but -1 (refused or not by its range), and a refusal names the key, never another error
+  std::vector<std::pair<std::string, bool>> keys;  // key, takes a number
+  for (const char* k : {"seed", "rounds", "threads", "members", "batch_size", "buffer_size", "max_rollouts_per_round",
+                        "parallel_rollouts", "buffer_resample", "eval_every", "eval_rollouts", "gamma", "noise.start",
+                        "noise.decay", "noise.floor"})
+    keys.emplace_back(k, true);
+  for (const char* k : {"new_pairs_first", "eval_oracle", "eval_clip"}) keys.emplace_back(k, false);
+  for (const auto& m : learner_names())
+    for (const auto& kv : learner_param_values(m, {})) {
+      char* end = nullptr;
+      std::strtod(kv.second.c_str(), &end);
+      keys.emplace_back(kv.first, !kv.second.empty() && *end == '\0');
+    }
+  for (const char* k : {"timestep", "frame_skip", "train_length", "eval_length", "segment_length", "beta",
+                        "bt_temperature", "eta", "random_rounds", "segment_pairs_per_traj", "train_mppi.samples",
+                        "train_mppi.horizon", "train_mppi.sigma", "train_mppi.lambda", "eval_mppi.samples",
+                        "eval_mppi.horizon", "eval_mppi.sigma", "eval_mppi.lambda", "start.qpos_noise",
+                        "start.qvel_noise"})
+    keys.emplace_back(std::string("task_overrides.") + k, true);
+  ASSERT_GT(keys.size(), 40u);
+  int refused = 0;
+  for (const auto& [key, numeric] : keys) {
+    const std::string field = key.rfind("task_overrides.", 0) == 0 ? "task." + key.substr(15) : key;
+    for (const std::string v : {"abc", "nan", ".nan", "inf", ".inf", "-.inf", "1e999", "[1, 2]", "{a: 1}", "-1"}) {
+      const bool must_refuse = v == "[1, 2]" || v == "{a: 1}" || (numeric && v != "-1") || (!numeric && v == "nan");
+      try {
+        load_session(kConfig + "/session.yaml", {key + "=" + v}, kConfig);
+        EXPECT_FALSE(must_refuse) << key << "=" << v << " was accepted";
+      } catch (const std::invalid_argument& e) {
+        ++refused;
+        const std::string msg = e.what();
+        EXPECT_NE(msg.find(field), std::string::npos) << key << "=" << v << " -> " << msg;
+      } catch (const std::exception& e) {
+        ADD_FAILURE() << key << "=" << v << " -> not std::invalid_argument: " << e.what();
+      }
+    }
+  }
+  EXPECT_GT(refused, static_cast<int>(keys.size()) * 5);
 }

@@ -126,6 +126,16 @@ TEST(PreferenceStore, BadAnswersAreRefusedWithAMessageAndRecordNothing) {
     EXPECT_NE(r.message.find("query 9: a feature of the second segment is not finite"), std::string::npos) << r.message;
     EXPECT_EQ(f.text(), before);
   }
+  // a ttl that is negative or not a number, and a negative id: refused, nothing recorded
+  for (double ttl : {-1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    const auto r = s.submit({random_query(8, rng)}, 1, 3, ttl);
+    EXPECT_FALSE(r.ok) << ttl;
+    EXPECT_NE(r.message.find("ttl"), std::string::npos) << r.message;
+  }
+  const auto negative = s.submit({random_query(-3, rng)}, 1, 3, 0);
+  EXPECT_FALSE(negative.ok);
+  EXPECT_NE(negative.message.find("ids must be >= 0"), std::string::npos) << negative.message;
+  EXPECT_EQ(f.text(), before);
   // expiry: the query leaves the book, an answer to it is refused, and it may be asked again under its id
   EXPECT_TRUE(s.expire(5.0).empty());
   const auto gone = s.expire(10.5);

@@ -1,12 +1,16 @@
 // rostest: the planner node's action. A goal gives exactly the trajectory of an in-process planner (ensemble,
 // ground truth, random policy, given start state); feedback counts steps; cancel returns the steps done; a goal for
-// another task or a malformed goal is refused with a message; JointState and tf are published while it executes.
+// another task or a malformed goal (out of range, not finite) is refused with a message naming the field; JointState
+// and tf are published while it executes.
 #include <actionlib/client/simple_action_client.h>
 #include <gtest/gtest.h>
+
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include <functional>
+#include <limits>
 #include <set>
 
 #include <hsbc_alignment/PlanTrajectoryAction.h>
@@ -126,6 +130,31 @@ TEST_F(Fixture, GoalsForAnotherTaskOrMalformedAreRefused) {
   g = hsbc_ros::to_goal(request(1, 10), "");
   g.temperature = 0;
   expect_refused(g, "goal.temperature");
+  // out of range and not finite: each refused naming its field
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  struct Bad {
+    std::function<void(hsbc_alignment::PlanTrajectoryGoal&)> edit;
+    std::string says;
+  };
+  for (const Bad& b : std::vector<Bad>{
+           {[](auto& x) { x.length = -5; }, "goal.length"},
+           {[](auto& x) { x.length = 2000000000; }, "goal.length"},
+           {[&](auto& x) { x.exploration_noise = nan; }, "goal.exploration_noise"},
+           {[&](auto& x) { x.exploration_noise = inf; }, "goal.exploration_noise"},
+           {[&](auto& x) { x.start_qpos = {nan, 0.0}, x.start_qvel = {0.0, 0.0}; }, "goal.start_qpos"},
+           {[&](auto& x) { x.start_qpos = {0.0, 0.0}, x.start_qvel = {0.0, inf}; }, "goal.start_qvel"},
+           {[](auto& x) { x.start_qpos = {0.0, 0.0}, x.start_qvel.clear(); }, "give both or neither"},
+           {[](auto& x) { x.samples = 0; }, "goal.samples"},
+           {[](auto& x) { x.samples = 2000000000; }, "goal.samples"},
+           {[](auto& x) { x.horizon = -1; }, "goal.horizon"},
+           {[&](auto& x) { x.sigma = nan; }, "goal.sigma"},
+           {[&](auto& x) { x.temperature = inf; }, "goal.lambda"},
+           {[](auto& x) { x.planner = "cem"; }, "unknown planner"},
+           {[](auto& x) { x.planner = "spline", x.knots = 1; }, "goal.knots"}}) {
+    g = hsbc_ros::to_goal(request(1, 10), "");
+    b.edit(g);
+    expect_refused(g, b.says);
+  }
   // and the planner still serves a good goal afterwards
   client->sendGoal(hsbc_ros::to_goal(request(2, 10), ""));
   ASSERT_TRUE(client->waitForResult(ros::Duration(30)));

@@ -9,6 +9,7 @@
 
 #include <hsbc_alignment/Answer.h>
 #include <hsbc_alignment/AnswerQuery.h>
+#include <hsbc_alignment/GetAnswers.h>
 #include <hsbc_alignment/ListPending.h>
 #include <hsbc_alignment/PendingQueries.h>
 #include <hsbc_alignment/SubmitQueries.h>
@@ -95,6 +96,15 @@ TEST(PreferenceServerNode, BadAnswersAreRefusedAndNothingIsRecorded) {
   ASSERT_TRUE(spin_until([&] { return heard.size() == 1; }, 10));
   EXPECT_EQ(heard[0].query_id, 2);
   EXPECT_EQ(heard[0].answerer, "alice");
+
+  // ~get_answers: the accepted answers of the ids asked, in that order; pending and unknown ids left out
+  hsbc_alignment::GetAnswers got;
+  got.request.query_ids = {99, 1, 2, -4};
+  ASSERT_TRUE(ros::service::call("/preference_server/get_answers", got));
+  ASSERT_EQ(got.response.answers.size(), 1u);
+  EXPECT_EQ(got.response.answers[0].query_id, 2);
+  EXPECT_EQ(got.response.answers[0].answer, hsbc_alignment::Answer::SECOND);
+  EXPECT_EQ(got.response.answers[0].answerer, "alice");
 
   const std::string before = slurp(dataset);
   struct Bad {
