@@ -2,8 +2,10 @@
 # Builds the core's gtest suites with AddressSanitizer and UndefinedBehaviorSanitizer (CMake option HSBC_SANITIZE) in
 # a catkin workspace of its own (.catkin_ws_sanitize/, git-ignored; the normal build is untouched) and runs them.
 # Any sanitizer report fails the run.
-#   scripts/sanitize_tests.sh [units|planning|all]   (default units: test_core_units, a minute; planning: the
-#                                                    planner, training, closed-loop and checkpoint suites, slow)
+#   scripts/sanitize_tests.sh [units|planning|ros|all] (default units: test_core_units, a minute; planning: the
+#                                                      planner, training, closed-loop and checkpoint suites, slow;
+#                                                      ros: the ROS unit tests that need no master: message
+#                                                      converters, dataset bags, query markers)
 set -euo pipefail
 export PATH="/usr/bin:$PATH"
 ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -12,8 +14,9 @@ WHICH="${1:-units}"
 case "$WHICH" in
   units) TARGETS=(test_core_units) ;;
   planning) TARGETS=(test_core_planning) ;;
-  all) TARGETS=(test_core_units test_core_planning) ;;
-  *) echo "sanitize_tests: unknown suite '$WHICH' (units, planning, all)"; exit 2 ;;
+  ros) TARGETS=(test_ros_conversions test_ros_query_markers) ;;
+  all) TARGETS=(test_core_units test_core_planning test_ros_conversions test_ros_query_markers) ;;
+  *) echo "sanitize_tests: unknown suite '$WHICH' (units, planning, ros, all)"; exit 2 ;;
 esac
 [ -d "$ROOT/.catkin_ws/src/hsbc_alignment" ] || "$ROOT/scripts/setup.sh"   # the packages, and the links below
 mkdir -p "$WS/src"

@@ -95,8 +95,8 @@ void TaskSpec::validate() const {
   if (frame_skip < 1) bad("task.frame_skip", "must be >= 1");
   if (!integrator.empty() && integrator != "euler" && integrator != "rk4" && integrator != "implicit")
     bad("task.integrator", "unknown integrator '" + integrator + "' (euler, rk4, implicit)");
-  if (start_qpos_noise < 0.0) bad("task.start.qpos_noise", "must be >= 0");
-  if (start_qvel_noise < 0.0) bad("task.start.qvel_noise", "must be >= 0");
+  if (!(start_qpos_noise >= 0.0) || !std::isfinite(start_qpos_noise)) bad("task.start.qpos_noise", "must be finite and >= 0");
+  if (!(start_qvel_noise >= 0.0) || !std::isfinite(start_qvel_noise)) bad("task.start.qvel_noise", "must be finite and >= 0");
   if (settle_steps < 0) bad("task.start.settle_steps", "must be >= 0");
   if (features.empty()) bad("task.features", "at least one feature group is needed");
   for (size_t i = 0; i < features.size(); ++i) {
@@ -105,7 +105,7 @@ void TaskSpec::validate() const {
     if (f.type != "qpos" && f.type != "qvel" && f.type != "sincos" && f.type != "ctrl" && f.type != "body_z" &&
         f.type != "body_vel" && f.type != "body_upright")
       bad(field + ".type", "unknown feature '" + f.type + "' (known: " + kFeatureVocabulary + ")");
-    if (f.clip < 0.0) bad(field + ".clip", "must be >= 0 (0 = no clipping)");
+    if (!(f.clip >= 0.0) || !std::isfinite(f.clip)) bad(field + ".clip", "must be finite and >= 0 (0 = no clipping)");
     if ((f.type == "sincos" || f.type == "body_z" || f.type == "body_vel" || f.type == "body_upright") && f.names.empty())
       bad(field + ".names", "feature '" + f.type + "' needs at least one name");
   }
@@ -116,8 +116,8 @@ void TaskSpec::validate() const {
   if (eval_length < 1) bad("task.eval_length", "must be >= 1");
   train_mppi.validate("task.train_mppi");
   eval_mppi.validate("task.eval_mppi");
-  if (!(beta > 0.0)) bad("task.beta", "must be > 0");
-  if (!(bt_temperature > 0.0)) bad("task.bt_temperature", "must be > 0");
+  if (!(beta > 0.0) || !std::isfinite(beta)) bad("task.beta", "must be finite and > 0");
+  if (!(bt_temperature > 0.0) || !std::isfinite(bt_temperature)) bad("task.bt_temperature", "must be finite and > 0");
   if (!(eta >= 0.0 && eta <= 1.0)) bad("task.eta", "must be in [0, 1]");
   if (random_rounds < 0) bad("task.random_rounds", "must be >= 0");
   if (segment_pairs_per_traj < 1) bad("task.segment_pairs_per_traj", "must be >= 1");
