@@ -66,7 +66,7 @@ std::array<float, 4> geom_colour(const mjModel* m, int g) {
     const size_t n = static_cast<size_t>(m->tex_width[tex]) * m->tex_height[tex];
     double sum[3] = {0, 0, 0};
     for (size_t i = 0; i < n; ++i)
-      for (int k = 0; k < 3; ++k) sum[k] += m->tex_rgb[3 * (m->tex_adr[tex] + i) + k];
+      for (int k = 0; k < 3; ++k) sum[k] += m->tex_rgb[m->tex_adr[tex] + 3 * i + k];  // tex_adr: a byte address
     for (int k = 0; k < 3 && n > 0; ++k) c[k] = static_cast<float>(sum[k] / (255.0 * n));
   }
   return c;
