@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets everything up, then runs every test: the core-dependency check, the gtest suites (no ROS master) and
-# any rostest suites, through catkin, then the core's unit tests built with ASan and UBSan
-# (scripts/sanitize_tests.sh). Exits non-zero on any failure.
+# any rostest suites, through catkin, then the core's unit tests and the ROS unit tests that need no master built
+# with ASan and UBSan (scripts/sanitize_tests.sh ci). Exits non-zero on any failure.
 set -uo pipefail
 ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # ROS tools start with "#!/usr/bin/env python3": make that Debian's python3 (which has rospy), not a pyenv one
@@ -19,6 +19,6 @@ tail -5 "$WS/test_results.txt"
 # a run that executed no test is a failure too
 if ! grep -qE "Summary: [1-9][0-9]* tests" "$WS/test_results.txt"; then echo "run_tests: no test ran"; fail=1; fi
 # the core's unit tests again, built with AddressSanitizer and UndefinedBehaviorSanitizer (a workspace of their own)
-"$ROOT/scripts/sanitize_tests.sh" units || fail=1
+"$ROOT/scripts/sanitize_tests.sh" ci || fail=1
 if [ "$fail" -ne 0 ]; then echo "run_tests: FAILED (log: $WS/test.log)"; exit 1; fi
 echo "run_tests: all tests passed"

@@ -5,7 +5,8 @@
 #   scripts/sanitize_tests.sh [units|planning|ros|all] (default units: test_core_units, a minute; planning: the
 #                                                      planner, training, closed-loop and checkpoint suites, slow;
 #                                                      ros: the ROS unit tests that need no master: message
-#                                                      converters, dataset bags, query markers)
+#                                                      converters, dataset bags, query markers; ci: units and
+#                                                      ros, what scripts/run_tests.sh runs)
 set -euo pipefail
 export PATH="/usr/bin:$PATH"
 ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -15,8 +16,9 @@ case "$WHICH" in
   units) TARGETS=(test_core_units) ;;
   planning) TARGETS=(test_core_planning) ;;
   ros) TARGETS=(test_ros_conversions test_ros_query_markers) ;;
+  ci) TARGETS=(test_core_units test_ros_conversions test_ros_query_markers) ;;
   all) TARGETS=(test_core_units test_core_planning test_ros_conversions test_ros_query_markers) ;;
-  *) echo "sanitize_tests: unknown suite '$WHICH' (units, planning, ros, all)"; exit 2 ;;
+  *) echo "sanitize_tests: unknown suite '$WHICH' (units, planning, ros, ci, all)"; exit 2 ;;
 esac
 [ -d "$ROOT/.catkin_ws/src/hsbc_alignment" ] || "$ROOT/scripts/setup.sh"   # the packages, and the links below
 mkdir -p "$WS/src"
