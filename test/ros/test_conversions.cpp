@@ -9,6 +9,8 @@
 
 #include <unistd.h>
 
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 
@@ -278,4 +280,60 @@ TEST(DatasetBag, AFileThatIsNoBagIsAnErrorNamingIt) {
   EXPECT_TRUE(is_bag_path("a/b.bag"));
   EXPECT_FALSE(is_bag_path("a/preferences.log"));
   EXPECT_FALSE(is_bag_path(".bag"));
+}
+
+TEST(DatasetBag, MutatedBagsAreReadOrRefusedWithAMessage) {
+  // a real dataset bag, then 400 seeded mutants (bits flipped, bytes replaced or inserted, truncation; 1-3 edits):
+  // each must be read or refused with a std::exception, never crash (also run under the sanitizers: ros suite)
+  hsbc::Rng rng(21);
+  hsbc::DatasetContents d;
+  for (int i = 0; i < 6; ++i) {
+    hsbc::PendingQuery p;
+    p.query.id = i;
+    p.query.round = i / 3;
+    p.query.first = segment(rng, 5, 3);
+    p.query.second = segment(rng, 5, 3);
+    p.group = i / 3;
+    p.posted = 100.0 + i;
+    d.queries.push_back(p);
+    hsbc::LabeledQuery l;
+    l.query = p.query;
+    l.answer = i % 2 ? hsbc::Answer::kFirst : hsbc::Answer::kSecond;
+    l.answerer = "alice";
+    d.answers.push_back(l);
+  }
+  const std::string bag = temp_path("fuzz_source.bag");
+  write_dataset_bag(d, bag);
+  std::ifstream in(bag, std::ios::binary);
+  const std::string src((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(src.size(), 500u);
+  const std::string path = temp_path("fuzz.bag");
+  int loaded = 0, refused = 0;
+  for (int n = 0; n < 400; ++n) {
+    std::string s = src;
+    const int edits = 1 + static_cast<int>(rng.below(3));
+    for (int e = 0; e < edits && !s.empty(); ++e) {
+      const size_t at = rng.below(s.size());
+      switch (rng.below(4)) {
+        case 0: s[at] = static_cast<char>(s[at] ^ (1 << rng.below(8))); break;
+        case 1: s[at] = static_cast<char>(rng.below(256)); break;
+        case 2: s.insert(at, 1, static_cast<char>(rng.below(256))); break;
+        default: s.resize(at);
+      }
+    }
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << s;
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      const hsbc::DatasetContents r = read_dataset_bag(path);
+      ++loaded;
+      EXPECT_LE(r.queries.size(), d.queries.size()) << n;
+    } catch (const std::exception& e) {
+      ++refused;
+      EXPECT_FALSE(std::string(e.what()).empty()) << n;
+    }
+    // a damaged length must not make the reader allocate and fill gigabytes first (one mutant took 130 s so)
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 5.0) << "mutant " << n;
+  }
+  std::printf("mutated bags: %d read, %d refused with a message\n", loaded, refused);
+  EXPECT_GT(refused, 0);
 }
