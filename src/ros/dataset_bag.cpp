@@ -236,7 +236,8 @@ hsbc::DatasetContents read_dataset_bag(const std::string& bag_path) {
   hsbc::DatasetContents d;
   try {
     BagLayout(bag_path).check();
-    rosbag::Bag bag(bag_path, rosbag::bagmode::Read);
+    rosbag::Bag bag;  // opened apart from the constructor: if open() throws, ~Bag still frees what it read
+    bag.open(bag_path, rosbag::bagmode::Read);
     rosbag::View view(bag);
     std::map<int64_t, size_t> index;  // query id -> position in d.queries
     // queries first: an answer may carry the same time stamp as its query, and the view orders by time only
