@@ -3,6 +3,8 @@
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
 
+#include <boost/make_shared.hpp>
+
 #include <cstring>
 #include <fstream>
 #include <iterator>
