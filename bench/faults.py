@@ -169,28 +169,23 @@ def run_session(target, session_dir, port, args, kill=None, log_path=None):
     return res
 
 
-def count_refused_repeats(log_path):
+def count_log_lines(log_path, is_counted):
     n = 0
     try:
         with open(log_path, errors="replace") as f:
-            for line in f:
-                if "is already answered" in line:
-                    n += 1
+            n = sum(1 for line in f if is_counted(line))
     except OSError:
         pass
     return n
+
+
+def count_refused_repeats(log_path):
+    return count_log_lines(log_path, lambda line: "is already answered" in line)
 
 
 def restarts(log_path):
-    n = 0
-    try:
-        with open(log_path, errors="replace") as f:
-            for line in f:
-                if "[respawn]" in line and "starting it again" in line or "[run_session] the ROS master" in line:
-                    n += 1
-    except OSError:
-        pass
-    return n
+    return count_log_lines(log_path, lambda line: "[respawn]" in line and "starting it again" in line or
+                           "[run_session] the ROS master" in line)
 
 
 def main(argv):

@@ -142,14 +142,18 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   set_state("starting", (resumed.empty() ? "" : resumed + "; ") + "waiting for " + server_);
 }
 
-void LearnerNode::on_answer(const hsbc_alignment::Answer::ConstPtr& m) {
-  Event e;
-  if (!from_answer_code(m->answer, e.answer)) return;  // the server never sends one
-  e.id = m->query_id;
-  e.answerer = m->answerer;
+void LearnerNode::on_answer(const hsbc_alignment::Answer::ConstPtr& m) { queue_answers({*m}); }
+
+void LearnerNode::queue_answers(const std::vector<hsbc_alignment::Answer>& ms) {
   {
     std::lock_guard<std::mutex> lk(ev_mu_);
-    events_.push_back(std::move(e));
+    for (const auto& m : ms) {
+      Event e;
+      if (!from_answer_code(m.answer, e.answer)) continue;  // the server never sends one
+      e.id = m.query_id;
+      e.answerer = m.answerer;
+      events_.push_back(std::move(e));
+    }
   }
   ev_cv_.notify_one();
 }
@@ -242,16 +246,7 @@ void LearnerNode::resync_answers() {
   srv.request.query_ids = session_->outstanding_ids();
   if (srv.request.query_ids.empty() || !get_answers_client_.call(srv)) return;  // no server now: the next wait asks again
   if (srv.response.answers.empty()) return;
-  {
-    std::lock_guard<std::mutex> lk(ev_mu_);
-    for (const auto& m : srv.response.answers) {
-      Event e;
-      if (!from_answer_code(m.answer, e.answer)) continue;
-      e.id = m.query_id;
-      e.answerer = m.answerer;
-      events_.push_back(std::move(e));
-    }
-  }
+  queue_answers(srv.response.answers);
   ROS_INFO("learner: %zu answers taken from %s/get_answers (missed on %s/answers)", srv.response.answers.size(),
            server_.c_str(), server_.c_str());
 }

@@ -37,6 +37,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include <hsbc_alignment/Answer.h>
 #include <hsbc_alignment/GetStatus.h>
@@ -65,6 +66,7 @@ class LearnerNode {
     std::string answerer;
   };
   void on_answer(const hsbc_alignment::Answer::ConstPtr& m);
+  void queue_answers(const std::vector<hsbc_alignment::Answer>& ms);  // as events for the session thread
   void on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m);
   bool on_get_status(hsbc_alignment::GetStatus::Request&, hsbc_alignment::GetStatus::Response& res);
   bool on_pause(std_srvs::SetBool::Request& req, std_srvs::SetBool::Response& res);
