@@ -108,7 +108,7 @@ struct Reader {
   void operator()(std::vector<T>& v) {
     const size_t n = count(0, sizeof(T));
     v.resize(n);
-    std::memcpy(v.data(), b + at, n * sizeof(T));
+    if (n > 0) std::memcpy(v.data(), b + at, n * sizeof(T));  // an empty vector's data() may be null
     at += n * sizeof(T);
   }
   template <class T>
@@ -119,7 +119,7 @@ struct Reader {
     if (r < 0 || c < 0 || (r > 0 && static_cast<uint64_t>(c) > (size - at) / sizeof(T) / static_cast<uint64_t>(r)))
       refuse("malformed: a " + std::to_string(r) + " x " + std::to_string(c) + " matrix at byte " + std::to_string(at));
     m.resize(r, c);
-    std::memcpy(m.data(), b + at, static_cast<size_t>(m.size()) * sizeof(T));
+    if (m.size() > 0) std::memcpy(m.data(), b + at, static_cast<size_t>(m.size()) * sizeof(T));
     at += static_cast<size_t>(m.size()) * sizeof(T);
   }
 };

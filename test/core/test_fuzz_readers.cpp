@@ -2,7 +2,8 @@
 // seeded loop (bytes flipped, replaced or inserted, lines cut, duplicated or dropped, values replaced by NaN, huge,
 // negative or wrongly typed ones). Each mutant must either load or be refused with a std::exception and its
 // message; nothing crashes (the sanitizer build, scripts/sanitize_tests.sh, also checks memory and undefined
-// behaviour on every mutant). The checkpoint reader is fuzzed in test_checkpoint.cpp.
+// behaviour on every mutant). The checkpoint reader is fuzzed in test_checkpoint.cpp (test_core_planning: it needs
+// sessions); here only its empty-field case, so that the sanitized unit suite in CI reads one.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,6 +14,7 @@
 #include <sstream>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/core/preference_store.hpp"
 #include "hsbc_alignment/core/rng.hpp"
 #include "hsbc_alignment/core/task.hpp"
@@ -191,4 +193,20 @@ TEST(Fuzz, MjcfReaderLoadsOrRefusesEveryMutant) {
     task.reset(d.get(), rng);
   });
   EXPECT_GT(t.refused, 50);
+}
+
+TEST(Fuzz, CheckpointWithEmptyFieldsRoundTripsExactly) {
+  // no parameters, labels, buffer or records, an empty learner state: every vector and matrix of length 0 (an empty
+  // vector's data() may be null, which memcpy must not be given, even for 0 bytes: UBSan reports it)
+  SessionCheckpoint c;
+  c.build = checkpoint_build();
+  c.settings = {{"seed", "1"}};
+  const std::string bytes = encode_checkpoint(c);
+  const SessionCheckpoint back = decode_checkpoint(bytes.data(), bytes.size());
+  EXPECT_TRUE(back.params.empty());
+  EXPECT_TRUE(back.labels.empty());
+  EXPECT_EQ(back.settings, c.settings);
+  EXPECT_TRUE(encode_checkpoint(back) == bytes);
+  for (size_t n : {size_t{0}, size_t{8}, bytes.size() - 1})
+    EXPECT_THROW(decode_checkpoint(bytes.data(), n), CheckpointError) << n << " bytes";
 }

@@ -70,7 +70,9 @@ TEST_F(Fixture, GoalsGiveTheInProcessPlannersTrajectories) {
     expect_same_steps(hsbc_ros::from_msg(client->getResult()->trajectory), local->rollout(r));
     ros::WallDuration(0.05).sleep();  // feedback travels on its own topic
     // a short rollout may send none (none within ~0.1 s of its end); a long one's progress: CancelReturnsTheStepsDone
-    if (feedback > 0) EXPECT_GT(last_done, 0);
+    if (feedback > 0) {
+      EXPECT_GT(last_done, 0);
+    }
     EXPECT_LT(last_done, r.length) << "the last step is reported by the result, not by feedback";
   }
 }
@@ -190,7 +192,9 @@ TEST_F(Fixture, ExecutionIsPublishedAsJointStatesAndTf) {
   for (const auto& m : js) {
     bool found = false;
     for (int k = 0; k < t.length() && !found; ++k) found = m.position[0] == t.qpos(0, k) && m.position[1] == t.qpos(1, k);
-    if (!found) EXPECT_EQ(&m, &js.back()) << "a published state that is not in the trajectory";
+    if (!found) {
+      EXPECT_EQ(&m, &js.back()) << "a published state that is not in the trajectory";
+    }
   }
   for (int b = 1; b < task->model()->nbody; ++b)
     EXPECT_EQ(frames.count(std::string("planner/") + mj_id2name(task->model(), mjOBJ_BODY, b)), 1u)
