@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# Builds the core's gtest suites with AddressSanitizer and UndefinedBehaviorSanitizer (CMake option HSBC_SANITIZE) in
-# a catkin workspace of its own (.catkin_ws_sanitize/, git-ignored; the normal build is untouched) and runs them.
-# Any sanitizer report fails the run.
+# Builds test suites (and for `nodes` every node) with AddressSanitizer and UndefinedBehaviorSanitizer (CMake option
+# HSBC_SANITIZE) in a catkin workspace of its own (.catkin_ws_sanitize/, git-ignored; the normal build is untouched)
+# and runs them. Any sanitizer report fails the run; test/sanitizer/lsan.supp names the libraries' own leaks.
 #   scripts/sanitize_tests.sh [units|planning|ros|ci|nodes|all]
 #     units     test_core_units (a minute)
-#     planning  test_core_planning: the planner, training, closed-loop and checkpoint suites, all but
-#               ClosedLoop.LearnedRewardBeatsTheRandomPolicy (a 30-round learning run: 4-6 minutes normally, hours
-#               under the sanitizers; its code is what the other ClosedLoop tests run) (half an hour)
+#     planning  test_core_planning: the planner, training, closed-loop and checkpoint suites, half an hour; all but
+#               ClosedLoop.LearnedRewardBeatsTheRandomPolicy, a 30-round learning run (6 minutes normally, hours
+#               under the sanitizers) of the code that the other ClosedLoop tests run
 #     ros       the ROS unit tests that need no master: message converters, dataset bags, query markers
 #     ci        units and ros: what scripts/run_tests.sh runs
 #     nodes     every node built with the sanitizers, then the rostests over them (all but rviz_panel.test: rviz
@@ -52,13 +52,12 @@ for t in "${TARGETS[@]}"; do
   filter="*"
   [ "$t" = test_core_planning ] && filter="-ClosedLoop.LearnedRewardBeatsTheRandomPolicy"
   "$WS/devel/lib/hsbc_alignment/$t" --gtest_filter="$filter" >"$WS/$t.log" 2>&1 || fail=1
-  grep -E "^\[  (PASSED|FAILED) |ERROR: (Address|Leak)Sanitizer|runtime error:" "$WS/$t.log" | head -20
+  grep -E "^\[  (PASSED|FAILED) |ERROR: (Address|Leak)Sanitizer|runtime error:" "$WS/$t.log" | head -20 || true
 done
 if [ "${#ROSTESTS[@]}" -gt 0 ]; then
   # nodes report into files (a node's output goes to roslaunch's logs, and a restarted node's report would be lost)
   REPORTS="$WS/reports"
-  rm -rf "$REPORTS"; mkdir -p "$REPORTS"
-  mkdir -p "$REPORTS/new"
+  rm -rf "$REPORTS"; mkdir -p "$REPORTS/new"
   export ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:log_path=$REPORTS/new/asan"
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:log_path=$REPORTS/new/ubsan"
   export ROS_LOG_DIR="$WS/ros_log"
@@ -67,7 +66,7 @@ if [ "${#ROSTESTS[@]}" -gt 0 ]; then
   for t in "${ROSTESTS[@]}"; do
     echo "sanitize_tests: rostest $t"
     rostest hsbc_alignment "$t" >"$WS/rostest_$t.log" 2>&1 || { fail=1; echo "  failed (log: $WS/rostest_$t.log)"; }
-    grep -aE "RESULT:|TESTS:|ERRORS:|FAILURES:" "$WS/rostest_$t.log" | tr -d '\033' | sed 's/\[[0-9;]*m//g' | tr '\n' ' '; echo
+    grep -aE "RESULT:|TESTS:|ERRORS:|FAILURES:" "$WS/rostest_$t.log" | tr -d '\033' | sed 's/\[[0-9;]*m//g' | tr '\n' ' ' || true; echo
     if [ -n "$(ls -A "$REPORTS/new")" ]; then
       fail=1; mv "$REPORTS/new" "$REPORTS/$t"; mkdir -p "$REPORTS/new"
       for r in "$REPORTS/$t"/*; do echo "  sanitizer report $r:"; head -30 "$r"; done
