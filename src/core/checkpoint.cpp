@@ -99,6 +99,12 @@ struct Reader {
     if (n > (size - at) / elem) refuse("malformed: a count of " + std::to_string(n) + " at byte " + std::to_string(at));
     return static_cast<size_t>(n);
   }
+  // n bytes (already checked to be there) into dst; an empty vector's or matrix's data() may be null, which memcpy
+  // must not be given even for 0 bytes
+  void take(void* dst, size_t n) {
+    if (n > 0) std::memcpy(dst, b + at, n);
+    at += n;
+  }
   void operator()(std::string& s) {
     const size_t n = count(0);
     s.assign(b + at, n);
@@ -108,8 +114,7 @@ struct Reader {
   void operator()(std::vector<T>& v) {
     const size_t n = count(0, sizeof(T));
     v.resize(n);
-    if (n > 0) std::memcpy(v.data(), b + at, n * sizeof(T));  // an empty vector's data() may be null
-    at += n * sizeof(T);
+    take(v.data(), n * sizeof(T));
   }
   template <class T>
   void operator()(Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>& m) {
@@ -119,8 +124,7 @@ struct Reader {
     if (r < 0 || c < 0 || (r > 0 && static_cast<uint64_t>(c) > (size - at) / sizeof(T) / static_cast<uint64_t>(r)))
       refuse("malformed: a " + std::to_string(r) + " x " + std::to_string(c) + " matrix at byte " + std::to_string(at));
     m.resize(r, c);
-    if (m.size() > 0) std::memcpy(m.data(), b + at, static_cast<size_t>(m.size()) * sizeof(T));
-    at += static_cast<size_t>(m.size()) * sizeof(T);
+    take(m.data(), static_cast<size_t>(m.size()) * sizeof(T));
   }
 };
 
