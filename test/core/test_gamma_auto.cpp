@@ -1,6 +1,6 @@
 // gamma auto (src/core/learners/gamma_auto.md): the bound and the allowance, the estimate following the share of
-// false labels on a reward the networks can learn, every stored batch re-cut by each new estimate, the state a
-// checkpoint keeps, and `gamma: auto` in a session's settings.
+// false labels on a reward the networks can learn, every stored batch re-cut by each new estimate, the batches'
+// spread, the state a checkpoint keeps, and `gamma: auto` in a session's settings.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -84,7 +84,7 @@ TEST(GammaAuto, WilsonBoundAndAllowance) {
   EXPECT_EQ(auto_allowed_misfits(0.5, 1), 1);
 }
 
-// On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut it gives
+// On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut by the mean
 // is the reference code's N - E - 1 (one vote of slack over the E false labels per batch), whether the learner's own
 // ensemble judges the labels or a probe does.
 TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
@@ -103,7 +103,10 @@ TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
     EXPECT_EQ(e.labels, 300);
     EXPECT_NEAR(e.rate, flipped / 10.0, 0.06) << e.contradicted << " of " << e.labels;
     EXPECT_GE(e.upper, e.rate);
-    EXPECT_EQ(l.allowed_misfits(10), flipped + 1) << "upper bound " << e.upper;
+    EXPECT_EQ(auto_allowed_misfits(e.upper, 10), flipped + 1) << "upper bound " << e.upper;
+    // the worst batch may add a true label the reward misorders (a near-tie), never a false one less
+    EXPECT_GE(l.allowed_misfits(10), flipped + 1);
+    EXPECT_LE(l.allowed_misfits(10), flipped + 2) << "worst batch's share " << e.batch_quantile;
   }
 }
 
@@ -136,6 +139,41 @@ TEST(GammaAuto, EveryStoredBatchIsRecutByEachNewEstimate) {
   EXPECT_DOUBLE_EQ(st.gamma, 0.3);
   EXPECT_TRUE(std::isnan(st.noise_estimate));
   EXPECT_EQ(f.save_state(), "");
+}
+
+// The batches' spread: the allowance covers the auto_quantile of the stored batches' shares of contradicted labels,
+// judged before training (by default the worst batch), so a batch holding more false labels than the mean share
+// suggests is not cut against the true reward.
+TEST(GammaAuto, TheAllowanceCoversTheWorstBatchByDefault) {
+  EXPECT_EQ(HsbcSettings().auto_quantile, 1.0);
+  for (const double quantile : {1.0, 0.5}) {
+    SCOPED_TRACE("auto_quantile " + std::to_string(quantile));
+    HsbcSettings s = auto_settings();
+    s.auto_quantile = quantile;
+    HsbcLearner l(kD, s, 7, nullptr);
+    Rng rng(5);
+    int64_t id = 0;
+    for (int k = 0; k < 20; ++k) {
+      l.add_batch(batch(10, k == 3 ? 4 : 1, rng, id));  // batch 3 holds 4 false labels, every other one 1
+      const std::vector<float> margin = l.label_margins();  // what update judges by (the ensemble before training)
+      std::vector<double> shares;
+      size_t at = 0;
+      for (const auto& b : l.packed()) {
+        int c = 0;
+        for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
+        shares.push_back(static_cast<double>(c) / b.pairs());
+      }
+      std::sort(shares.begin(), shares.end());
+      const size_t kth = static_cast<size_t>(std::ceil(quantile * shares.size() - 1e-9));
+      l.update(k);
+      EXPECT_DOUBLE_EQ(l.noise_estimate().batch_quantile, shares[std::max<size_t>(kth, 1) - 1]) << "round " << k;
+      expect_cuts_follow_the_estimate(l);
+    }
+    if (quantile == 1.0)
+      EXPECT_GE(l.allowed_misfits(10), 4) << "the batch with 4 false labels";
+    else
+      EXPECT_LE(l.noise_estimate().batch_quantile, 0.2) << "the median batch holds 1 false label";
+  }
 }
 
 // What a checkpoint keeps: the probe's parameters and the estimate; restored onto the same labels, every cut and

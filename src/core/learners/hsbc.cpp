@@ -47,7 +47,7 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma (auto_members > 0)")
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
-      .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (0: off)");
+      .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)");
   p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
       .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
       .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");
