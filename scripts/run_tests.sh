@@ -8,6 +8,10 @@ ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="/usr/bin:$PATH"
 WS="$ROOT/.catkin_ws"
 "$ROOT/scripts/setup.sh" || exit 1
+# every test's temporary files (sessions, bags, datasets) go to one directory, removed when the run ends
+TEST_TMP="$(mktemp -d "${TMPDIR:-/tmp}/hsbc_tests.XXXXXX")" || exit 1
+trap 'rm -rf "$TEST_TMP"' EXIT
+export TMPDIR="$TEST_TMP" TEST_TMPDIR="$TEST_TMP/"  # TEST_TMPDIR: gtest's TempDir()
 fail=0
 "$ROOT/scripts/check_core_deps.sh" || fail=1
 cd "$WS"

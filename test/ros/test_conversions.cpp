@@ -188,9 +188,10 @@ TEST(Conversions, RolloutRequestsRoundTripThroughGoals) {
 }
 
 namespace {
+// A file in a new directory under gtest's TempDir() (TEST_TMPDIR: scripts/run_tests.sh removes it after the run).
 std::string temp_path(const std::string& name) {
-  char dir[] = "/tmp/hsbc_bag_XXXXXX";
-  const char* d = mkdtemp(dir);
+  std::string dir = ::testing::TempDir() + "hsbc_bag_XXXXXX";
+  const char* d = mkdtemp(&dir[0]);
   return std::string(d ? d : "/tmp") + "/" + name;
 }
 void expect_same_dataset(const hsbc::DatasetContents& a, const hsbc::DatasetContents& b) {
