@@ -312,6 +312,7 @@ def main():
              "| wall per session (threads) | rollouts / train / final eval |" % ("teacher" if by_teacher else "error"),
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     csv_rows = []
+    paper_marks = []  # the paper's fractions of the oracle, for the chart
     for e in errors:
         for m in methods:
             rs = sorted(results.get((m, e), []), key=lambda r: r["_seed"])
@@ -338,6 +339,8 @@ def main():
                 paper = spec[kind][e] if e < 4 and kind in spec and kind != "hsbc-0.3" and kind in (
                     "hsbc", "bt", "rime", "mae", "tce") else None
             paper_s = "%.1f (%.2f)" % (paper, paper / spec["oracle"]) if paper else "-"
+            if paper and not by_teacher:
+                paper_marks += ["--paper", "%s:%d=%.4f" % (m, 10 * e, paper / spec["oracle"])]
             pm = statistics.mean(pear) if pear else None
             lines.append("| %s | %s | %d | %.1f ± %.1f | %s | %.1f | %.3f | %s | %s | %.0f s (%s) | %s |" % (
                 condition_label(e), label(m), len(rs), mean, std, " ".join("%.0f" % x for x in ret), om, mean / om, paper_s,
@@ -361,7 +364,7 @@ def main():
     print("wrote %s, %s.csv, %s_seeds.csv" % (out, base, base))
     if csv_rows and not by_teacher:  # the table as fraction-of-oracle bars
         rc = subprocess.call(["/usr/bin/python3", os.path.join(ROOT, "scripts/plot_session.py"), "--table", base + ".csv",
-                              "-o", base + ".png"])
+                              "-o", base + ".png"] + paper_marks)
         if rc != 0:
             print("table: no %s.png (plot_session.py failed)" % base)
 

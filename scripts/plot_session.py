@@ -4,6 +4,7 @@
     plot_session.py DIR [-o OUT.png] [--quiet]                    # DIR/learning_curve.png by default
     plot_session.py DIR1 DIR2 ... [--label A B ...] [-o OUT.png]  # overlaid; ./comparison.png by default
     plot_session.py --table bench/results/<task>_table.csv [-o OUT.png]   # the CSV's path with .png by default
+    plot_session.py --table T.csv --paper hsbc-ref:20=0.88 --paper bt:20=0.35   # the paper's values beside
 
 A session directory is one an hsbc_session (or the learner node) writes: rounds.csv (one row a round, read by
 column name; an empty field is unknown) and, once the session is over, summary.json. A session that is still
@@ -14,7 +15,9 @@ the evaluation (ground-truth return of the learned reward's planner every eval_e
 oracle returns at the last round; for a task without a ground truth the learned reward's own return instead).
 
 The table mode draws a results CSV (error,method,seeds,mean,std,oracle,fraction,pearson,wall_s; error in percent)
-as a grouped bar chart of the fraction of the oracle's return, mean/oracle with std/oracle as error bars.
+as a grouped bar chart of the fraction of the oracle's return, mean/oracle with std/oracle as error bars;
+`--paper METHOD:ERROR=FRACTION` (repeatable) marks a published fraction of the oracle on that method's bar
+(bench/table.py passes the paper's values of the methods it has them for).
 
 Bad input (no session, an empty or malformed rounds.csv, summary.json or table) exits with status 2 and a line
 naming the file, and writes nothing. Prints the path written unless --quiet.
@@ -383,7 +386,23 @@ def read_table(path):
     return rows
 
 
-def plot_table(path, out):
+def parse_paper(specs):
+    """{(method, error): fraction} from METHOD:ERROR=FRACTION strings; InputError naming a bad one."""
+    paper = {}
+    for spec in specs or []:
+        m = re.fullmatch(r"([^:=\s]+):([0-9.]+)=([0-9.eE+-]+)", spec.strip())
+        try:
+            key, value = (m.group(1), float(m.group(2))), float(m.group(3))
+        except (AttributeError, ValueError):
+            key, value = None, NAN
+        if key is None or not math.isfinite(value) or value < 0:
+            raise InputError("--paper %s: expected METHOD:ERROR=FRACTION, e.g. hsbc-ref:20=0.88" % spec)
+        paper[key] = value
+    return paper
+
+
+def plot_table(path, out, paper=None):
+    paper = paper or {}
     rows = read_table(path)
     plt = pyplot()
     errors = sorted({r["error"] for r in rows})
@@ -391,8 +410,9 @@ def plot_table(path, out):
     fig, ax = plt.subplots(figsize=TABLE_FIGSIZE, dpi=DPI)
     width = 0.8 / len(methods)
     tops = []
+    marked = False  # one legend entry for the paper's markers
     for j, m in enumerate(methods):
-        xs, hs, es = [], [], []
+        xs, hs, es, px, py = [], [], [], [], []
         for i, e in enumerate(errors):
             r = next((r for r in rows if r["method"] == m and r["error"] == e), None)
             if r is None:
@@ -406,11 +426,20 @@ def plot_table(path, out):
             xs.append(i - 0.4 + width * (j + 0.5))
             hs.append(h)
             es.append(0.0 if math.isnan(err) else err)
+            if (m, e) in paper:
+                px.append(xs[-1])
+                py.append(paper[(m, e)])
         ax.bar(xs, hs, width * 0.92, yerr=es, capsize=3, label=m)
-        tops += [h + e for h, e in zip(hs, es)]
-        for x, h, e in zip(xs, hs, es):  # the value above its error bar
-            ax.annotate("%.2f" % h, (x, h + e), xytext=(0, 2), textcoords="offset points", ha="center",
-                        va="bottom", fontsize=7)
+        if px:
+            ax.plot(px, py, linestyle="none", marker="D", markersize=6, markerfacecolor="white",
+                    markeredgecolor="black", label=None if marked else "paper", zorder=3)
+            marked = True
+        tops += [h + e for h, e in zip(hs, es)] + py
+        marks = dict(zip(px, py))
+        for x, h, e in zip(xs, hs, es):  # the value above its error bar (and above the paper's marker)
+            top = max(h + e, marks.get(x, 0.0))
+            ax.annotate("%.2f" % h, (x, top), xytext=(0, 6 if x in marks else 2), textcoords="offset points",
+                        ha="center", va="bottom", fontsize=7)
     ax.axhline(1.0, color="0.3", linestyle="--", linewidth=1)
     ax.set_ylim(0, 1.15 * max([1.0] + tops))  # room for the values and the legend above the oracle's line
     ax.set_xticks(range(len(errors)))
@@ -421,7 +450,7 @@ def plot_table(path, out):
     task = task[:-len("_table.csv")] if task.endswith("_table.csv") else os.path.splitext(task)[0]
     ax.set_title("%s: learned / oracle return (mean, error bars std, over seeds)" % task)
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(title="method", fontsize=9, ncol=len(methods), loc="upper center")
+    ax.legend(title="method", fontsize=9, ncol=len(methods) + (1 if marked else 0), loc="upper center")
     fig.tight_layout()
     save(fig, out)
 
@@ -458,10 +487,14 @@ def main(argv=None):
     p.add_argument("--label", nargs="+", metavar="NAME", help="legend names, one per DIR (default: the "
                    "directory names)")
     p.add_argument("--table", metavar="CSV", help="draw a results table CSV instead")
+    p.add_argument("--paper", action="append", metavar="METHOD:ERROR=FRACTION",
+                   help="--table: a published fraction of the oracle, marked on that method's bar (repeatable)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     a = p.parse_args(argv)
     if a.table and a.dirs:
         p.error("--table takes no session directories")
+    if a.paper and not a.table:
+        p.error("--paper goes with --table")
     if not a.table and not a.dirs:
         p.error("give a session directory or --table CSV")
     if a.label and len(a.label) != len(a.dirs):
@@ -469,8 +502,9 @@ def main(argv=None):
     try:
         if a.table:
             out = a.output or os.path.splitext(a.table)[0] + ".png"
+            paper = parse_paper(a.paper)
             check_output(out)
-            plot_table(a.table, out)
+            plot_table(a.table, out, paper)
         else:
             labels = a.label or [None] * len(a.dirs)
             sessions = [Session(d, l) for d, l in zip(a.dirs, labels)]

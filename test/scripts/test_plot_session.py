@@ -217,6 +217,26 @@ class PlotSessionTest(unittest.TestCase):
         self.assert_ok(self.run_script("--table", table, "-o", other, "--quiet"), quiet=True)
         self.assert_png(other, TABLE_PX)
 
+    def test_table_with_the_papers_values(self):
+        table = os.path.join(self.tmp, "walker_table.csv")
+        with open(table, "w") as f:
+            f.write(TABLE_HEADER + "\n0,hsbc-ref,5,414.6,33.6,473.7,0.875,0.7,867\n0,bt,5,450.9,12.8,473.7,0.952,0.8,700\n"
+                    "30,hsbc-ref,5,373.4,34.0,473.7,0.788,0.6,900\n")
+        plain, marked = os.path.join(self.tmp, "plain.png"), os.path.join(self.tmp, "marked.png")
+        self.assert_ok(self.run_script("--table", table, "-o", plain, "--quiet"), quiet=True)
+        # a paper value for a bar that is not in the table (bt at 30 %) is left out, not an error
+        self.assert_ok(self.run_script("--table", table, "-o", marked, "--paper", "hsbc-ref:0=0.97", "--paper",
+                                       "bt:0=0.94", "--paper", "hsbc-ref:30=0.88", "--paper", "bt:30=0.59"))
+        self.assert_png(marked, TABLE_PX)
+        with open(plain, "rb") as a, open(marked, "rb") as b:
+            self.assertNotEqual(a.read(), b.read(), "the paper's markers are drawn")
+        self.assertEqual(load_module().parse_paper(["hsbc-ref:20=0.88", "bt:0=0.94"]),
+                         {("hsbc-ref", 20.0): 0.88, ("bt", 0.0): 0.94})
+        for bad in ("hsbc-ref:20", "hsbc-ref=0.88", ":20=0.9", "bt:x=0.9", "bt:20=-1", "bt:20=nan"):
+            out = os.path.join(self.tmp, "bad.png")
+            self.assertIn(bad, self.assert_bad(["--table", table, "-o", out, "--paper", bad], "--paper", out))
+        self.assert_bad([self.truth, "--paper", "bt:0=0.9"], "--paper", usage=True)
+
     def test_bad_table(self):
         table = os.path.join(self.tmp, "bad_table.csv")
         with open(table, "w") as f:
