@@ -84,7 +84,7 @@ TEST(GammaAuto, WilsonBoundAndAllowance) {
   EXPECT_EQ(auto_allowed_misfits(0.5, 1), 1);
 }
 
-// On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut by the mean
+// On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut it gives
 // is the reference code's N - E - 1 (one vote of slack over the E false labels per batch), whether the learner's own
 // ensemble judges the labels or a probe does.
 TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
@@ -103,10 +103,7 @@ TEST(GammaAuto, EstimateFollowsTheShareOfFalseLabels) {
     EXPECT_EQ(e.labels, 300);
     EXPECT_NEAR(e.rate, flipped / 10.0, 0.06) << e.contradicted << " of " << e.labels;
     EXPECT_GE(e.upper, e.rate);
-    EXPECT_EQ(auto_allowed_misfits(e.upper, 10), flipped + 1) << "upper bound " << e.upper;
-    // the worst batch may add a true label the reward misorders (a near-tie), never a false one less
-    EXPECT_GE(l.allowed_misfits(10), flipped + 1);
-    EXPECT_LE(l.allowed_misfits(10), flipped + 2) << "worst batch's share " << e.batch_quantile;
+    EXPECT_EQ(l.allowed_misfits(10), flipped + 1) << "upper bound " << e.upper;
   }
 }
 
@@ -142,11 +139,10 @@ TEST(GammaAuto, EveryStoredBatchIsRecutByEachNewEstimate) {
 }
 
 // The batches' spread: the allowance covers the auto_quantile of the stored batches' shares of contradicted labels,
-// judged before training (by default the worst batch), so a batch holding more false labels than the mean share
-// suggests is not cut against the true reward.
-TEST(GammaAuto, TheAllowanceCoversTheWorstBatchByDefault) {
-  EXPECT_EQ(HsbcSettings().auto_quantile, 1.0);
-  for (const double quantile : {1.0, 0.5}) {
+// judged before training (0.9 by default; 1: the worst batch), so a batch holding more false labels than the mean
+// share suggests can keep the true reward.
+TEST(GammaAuto, TheAllowanceCoversTheBatchesQuantile) {
+  for (const double quantile : {HsbcSettings().auto_quantile, 1.0, 0.5}) {
     SCOPED_TRACE("auto_quantile " + std::to_string(quantile));
     HsbcSettings s = auto_settings();
     s.auto_quantile = quantile;
@@ -171,7 +167,7 @@ TEST(GammaAuto, TheAllowanceCoversTheWorstBatchByDefault) {
     }
     if (quantile == 1.0)
       EXPECT_GE(l.allowed_misfits(10), 4) << "the batch with 4 false labels";
-    else
+    if (quantile == 0.5)
       EXPECT_LE(l.noise_estimate().batch_quantile, 0.2) << "the median batch holds 1 false label";
   }
 }

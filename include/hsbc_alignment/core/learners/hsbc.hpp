@@ -22,7 +22,7 @@ struct HsbcSettings : LearnerSettings {
   double auto_gamma = 0.5;      // the probe's gamma (an HSBC ensemble with a fixed cut, trained on every batch)
   double auto_z = 1.645;        // standard normal quantile of the estimate's one-sided upper bound (95 %)
   double auto_share = 1.0;      // the part of the labels counted: those whose pairs the reward orders most clearly
-  double auto_quantile = 1.0;   // the allowance covers this quantile of the batches' shares of contradicted labels
+  double auto_quantile = 0.9;   // the allowance covers this quantile of the batches' shares of contradicted labels
                                 // (1: the worst stored batch)
   double beta = 10.0;           // the task's soft-vote sharpness
   double kappa = 3.0;
