@@ -60,7 +60,8 @@ void expect_cuts_follow_the_estimate(const HsbcLearner& l) {
   for (const auto& b : l.packed()) {
     const int spread = static_cast<int>(std::ceil(e.batch_quantile * b.pairs() - 1e-9));
     const int allowed = std::max(auto_allowed_misfits(e.upper, b.pairs()), spread);
-    EXPECT_EQ(b.cut, b.pairs() - std::min(allowed, std::max(1, b.pairs() / 2)));
+    const int cap = std::max(1, static_cast<int>(std::floor(l.settings().auto_max_gamma * b.pairs() + 1e-9)));
+    EXPECT_EQ(b.cut, b.pairs() - std::min(allowed, cap));
   }
 }
 
@@ -169,6 +170,42 @@ TEST(GammaAuto, TheAllowanceCoversTheBatchesQuantile) {
       EXPECT_GE(l.allowed_misfits(10), 4) << "the batch with 4 false labels";
     if (quantile == 0.5)
       EXPECT_LE(l.noise_estimate().batch_quantile, 0.2) << "the median batch holds 1 false label";
+  }
+}
+
+// auto_max_gamma bounds the allowance (half a batch by default): the first cut, before any estimate, is the loosest
+// it allows, and a batch with more false labels than that does not loosen it further.
+TEST(GammaAuto, TheAllowanceStaysWithinAutoMaxGamma) {
+  EXPECT_EQ(HsbcSettings().auto_max_gamma, 0.5);
+  for (const double max_gamma : {0.5, 0.4, 0.05}) {
+    SCOPED_TRACE("auto_max_gamma " + std::to_string(max_gamma));
+    HsbcSettings s = auto_settings();
+    s.auto_max_gamma = max_gamma;
+    s.auto_quantile = 1.0;  // the worst batch, which holds 6 false labels
+    const int cap = max_gamma == 0.5 ? 5 : max_gamma == 0.4 ? 4 : 1;  // at least one label
+    HsbcLearner l(kD, s, 7, nullptr);
+    Rng rng(5);
+    int64_t id = 0;
+    l.add_batch(batch(10, 1, rng, id));
+    EXPECT_EQ(l.packed()[0].cut, 10 - cap) << "no estimate yet: the loosest cut allowed";
+    for (int k = 0; k < 12; ++k) {
+      l.add_batch(batch(10, k == 2 ? 6 : 1, rng, id));
+      const UpdateStats st = l.update(k);
+      EXPECT_LE(l.allowed_misfits(10), cap) << "round " << k;
+      EXPECT_LE(st.gamma, cap / 10.0 + 1e-12) << "round " << k;
+      expect_cuts_follow_the_estimate(l);
+    }
+    EXPECT_EQ(l.allowed_misfits(10), cap) << "the batch with 6 false labels asks for more than the cap";
+  }
+  for (const double bad : {0.0, 1.0, -0.1}) {
+    HsbcSettings s = auto_settings();
+    s.auto_max_gamma = bad;
+    try {
+      s.validate();
+      ADD_FAILURE() << "auto_max_gamma " << bad << " accepted";
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find("hsbc.auto_max_gamma"), std::string::npos) << e.what();
+    }
   }
 }
 

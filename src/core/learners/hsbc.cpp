@@ -47,7 +47,8 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma (auto_members > 0)")
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
-      .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)");
+      .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)")
+      .add("auto_max_gamma", auto_max_gamma, "gamma auto: the largest gamma it sets (a member may contradict at most this share of a batch, at least one label)");
   p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
       .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
       .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");
@@ -75,6 +76,7 @@ void HsbcSettings::validate() const {
   if (!(auto_z >= 0 && auto_z <= 10)) bad("hsbc.auto_z", "must be in [0, 10]");
   if (!(auto_share > 0 && auto_share <= 1)) bad("hsbc.auto_share", "must be in (0, 1]");
   if (!(auto_quantile >= 0 && auto_quantile <= 1)) bad("hsbc.auto_quantile", "must be in [0, 1]");
+  if (!(auto_max_gamma > 0 && auto_max_gamma < 1)) bad("hsbc.auto_max_gamma", "must be in (0, 1)");
 }
 
 HsbcSettings HsbcSettings::in(const LearnerContext& c) const {
@@ -168,9 +170,11 @@ int auto_allowed_misfits(double upper, int n) {
 int HsbcLearner::allowed_misfits(int n) const {
   if (!s_.gamma_auto) return n - cut_threshold(s_.gamma, n);
   const int spread = static_cast<int>(std::ceil(estimate_.batch_quantile * n - 1e-9));  // the batches' spread
-  // At most half the batch: a looser cut leaves nothing to learn, and an ensemble that never trains (its members
-  // meet every cut as they are) would keep contradicting about half the labels, and so keep its estimate up.
-  return std::min(std::max(auto_allowed_misfits(estimate_.upper, n), spread), std::max(1, n / 2));
+  // At most auto_max_gamma of the batch (half by default): a looser cut leaves nothing to learn, and an ensemble that
+  // never trains (its members meet every cut as they are) would keep contradicting about half the labels, and so
+  // keep its estimate up.
+  const int cap = std::max(1, static_cast<int>(std::floor(s_.auto_max_gamma * n + 1e-9)));
+  return std::min(std::max(auto_allowed_misfits(estimate_.upper, n), spread), cap);
 }
 
 void HsbcLearner::recut() {

@@ -24,6 +24,8 @@ struct HsbcSettings : LearnerSettings {
   double auto_share = 1.0;      // the part of the labels counted: those whose pairs the reward orders most clearly
   double auto_quantile = 0.9;   // the allowance covers this quantile of the batches' shares of contradicted labels
                                 // (1: the worst stored batch)
+  double auto_max_gamma = 0.5;  // the largest gamma auto sets: a member may always contradict at most this share of
+                                // a batch (at least one label)
   double beta = 10.0;           // the task's soft-vote sharpness
   double kappa = 3.0;
   double mu = 0.75;
