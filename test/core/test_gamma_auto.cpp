@@ -174,7 +174,7 @@ TEST(GammaAuto, TheAllowanceCoversTheBatchesQuantile) {
 }
 
 // auto_max_gamma bounds the allowance (half a batch by default): the first cut, before any estimate, is the loosest
-// it allows, and a batch with more false labels than that does not loosen it further.
+// it allows, and a batch with more false labels than that does not loosen it further (bad values: SessionSettings).
 TEST(GammaAuto, TheAllowanceStaysWithinAutoMaxGamma) {
   EXPECT_EQ(HsbcSettings().auto_max_gamma, 0.5);
   for (const double max_gamma : {0.5, 0.4, 0.05}) {
@@ -196,16 +196,6 @@ TEST(GammaAuto, TheAllowanceStaysWithinAutoMaxGamma) {
       expect_cuts_follow_the_estimate(l);
     }
     EXPECT_EQ(l.allowed_misfits(10), cap) << "the batch with 6 false labels asks for more than the cap";
-  }
-  for (const double bad : {0.0, 1.0, -0.1}) {
-    HsbcSettings s = auto_settings();
-    s.auto_max_gamma = bad;
-    try {
-      s.validate();
-      ADD_FAILURE() << "auto_max_gamma " << bad << " accepted";
-    } catch (const std::exception& e) {
-      EXPECT_NE(std::string(e.what()).find("hsbc.auto_max_gamma"), std::string::npos) << e.what();
-    }
   }
 }
 
@@ -272,7 +262,8 @@ TEST(GammaAuto, SessionSettings) {
   EXPECT_TRUE(c.learner_context().gamma_auto);
   EXPECT_FALSE(load_session(cd + "/session.yaml", {"gamma=0.4"}, cd).gamma_auto);
   for (const std::string bad : {"gamma=automatic", "gamma=1.5", "hsbc.auto_gamma=1", "hsbc.auto_members=1",
-                                "hsbc.auto_z=-1"}) {
+                                "hsbc.auto_z=-1", "hsbc.auto_max_gamma=0", "hsbc.auto_max_gamma=1",
+                                "hsbc.auto_max_gamma=-0.1"}) {
     try {
       load_session(cd + "/session.yaml", {bad}, cd).validate();
       ADD_FAILURE() << "accepted: " << bad;
