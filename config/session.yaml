@@ -6,7 +6,7 @@ task: cartpole            # a name under config/tasks/ or a path to a task YAML
 method: hsbc              # a learner: hsbc | bt | rime | mae | tce (hsbc_session --learners)
 teacher: flips:2          # see include/hsbc_alignment/core/teacher.hpp; none: people (or a node) answer
 gamma: 0.3               # a member may disagree with N - floor((1 - gamma) N) labels of each batch; auto: HSBC
-                         # estimates the share of false labels and cuts every batch by it (README, "gamma auto")
+                         # estimates the share of false labels and cuts every batch by it (docs/methods.md, "gamma auto")
 seed: 1
 rounds: 51
 threads: 2
