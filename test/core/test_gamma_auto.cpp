@@ -166,10 +166,12 @@ TEST(GammaAuto, TheAllowanceCoversTheBatchesQuantile) {
       EXPECT_DOUBLE_EQ(l.noise_estimate().batch_quantile, shares[std::max<size_t>(kth, 1) - 1]) << "round " << k;
       expect_cuts_follow_the_estimate(l);
     }
-    if (quantile == 1.0)
+    if (quantile == 1.0) {
       EXPECT_GE(l.allowed_misfits(10), 4) << "the batch with 4 false labels";
-    if (quantile == 0.5)
+    }
+    if (quantile == 0.5) {
       EXPECT_LE(l.noise_estimate().batch_quantile, 0.2) << "the median batch holds 1 false label";
+    }
   }
 }
 
@@ -226,7 +228,7 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
   EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
   EXPECT_EQ(b.save_state(), a.save_state());
 
-  for (const std::string bad : {std::string("xyz"), std::string("gamma_auto 10 11 0x0p+0\n"),
+  for (const std::string& bad : {std::string("xyz"), std::string("gamma_auto 10 11 0x0p+0\n"),
                                 std::string("gamma_auto 10 2\n"), std::string("gamma_auto 10 2 1.5\n")}) {
     try {
       b.load_state(bad);

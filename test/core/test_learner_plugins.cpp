@@ -120,8 +120,12 @@ TEST(LearnerRegistry, SettingsByNameAreTypedAndExact) {
   EXPECT_EQ(s.lr, 0.1);
   EXPECT_EQ(s.trainer, "reference");
   for (const auto& kv : p.values()) {  // every value's text reads back bit for bit
-    if (kv.first == "hsbc.lr") EXPECT_EQ(kv.second, "0.1");
-    if (kv.first == "hsbc.densify_noise") EXPECT_EQ(std::strtod(kv.second.c_str(), nullptr), 1e-4);
+    if (kv.first == "hsbc.lr") {
+      EXPECT_EQ(kv.second, "0.1");
+    }
+    if (kv.first == "hsbc.densify_noise") {
+      EXPECT_EQ(std::strtod(kv.second.c_str(), nullptr), 1e-4);
+    }
   }
   EXPECT_NE(error_of([&] { p.set("max_steps", "1e3"); }).find("hsbc.max_steps: must be an integer"), std::string::npos);
   EXPECT_NE(error_of([&] { p.set("lr", "inf"); }).find("hsbc.lr: must be a finite number"), std::string::npos);

@@ -66,7 +66,9 @@ TEST(Mppi, RandomPolicyHoldsUniformActions) {
   ASSERT_EQ(t.length(), 100);
   for (int i = 0; i < 100; ++i) {
     EXPECT_LE(std::abs(t.actions(0, i)), 1.0);
-    if (i % 10 != 0) EXPECT_EQ(t.actions(0, i), t.actions(0, i - 1)) << i;
+    if (i % 10 != 0) {
+      EXPECT_EQ(t.actions(0, i), t.actions(0, i - 1)) << i;
+    }
   }
   EXPECT_NE(t.actions(0, 0), t.actions(0, 10));
   EXPECT_EQ(planner.counters().sim_steps, 0);  // no planning

@@ -85,7 +85,7 @@ TEST(Rime, StateComesBackExactlyAndBadStateIsRefused) {
   auto b = make("rime", {{"steps", "5"}});
   b->load_state(state);
   EXPECT_EQ(b->save_state(), state);
-  for (const std::string bad : {std::string(""), std::string("bt 1 0 0 0 0"), std::string("rime -1 0x0p+0 0x1p+0 0x0p+0 0x0p+0"),
+  for (const std::string& bad : {std::string(""), std::string("bt 1 0 0 0 0"), std::string("rime -1 0x0p+0 0x1p+0 0x0p+0 0x0p+0"),
                                 std::string("rime 1 0x0p+0 nan 0x0p+0 0x0p+0"), std::string("rime 1 0x0p+0 x 0x0p+0 0x0p+0")}) {
     try {
       b->load_state(bad);
