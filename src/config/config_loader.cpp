@@ -89,6 +89,17 @@ void read_mppi(const YAML::Node& n, const std::string& file, const std::string& 
   r.finish();
 }
 
+// A learner's settings section ({max_steps: 200, trainer: reference}) as text by key; `field` names it in errors.
+void read_learner_section(const YAML::Node& sec, const std::string& file, const std::string& field,
+                          std::map<std::string, std::string>& params) {
+  if (!sec.IsMap()) bad(file, field, "must be a mapping of the learner's settings");
+  for (const auto& kv : sec) {
+    const std::string k = kv.first.as<std::string>();
+    if (!kv.second.IsScalar()) bad(file, field + "." + k, "must be a number, true/false or a word");
+    params[k] = kv.second.Scalar();
+  }
+}
+
 RewardExpressionSpec reward_from_node(const YAML::Node& n, const std::string& file, const std::string& prefix) {
   RewardExpressionSpec e;
   Reader d(n, file, prefix);
@@ -173,6 +184,16 @@ TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
     c.get("azimuth", t.camera.azimuth);
     c.get("elevation", t.camera.elevation);
     c.finish();
+  }
+  {  // this task's defaults for learners' settings, e.g. {hsbc: {patience: 0}}; a session's own settings win
+    const YAML::Node ld = r.child("learner_defaults");
+    if (ld && !ld.IsNull()) {
+      if (!ld.IsMap()) bad(file, "task.learner_defaults", "must map learners' names to their settings");
+      for (const auto& sec : ld) {
+        const std::string name = sec.first.as<std::string>();
+        read_learner_section(sec.second, file, "task.learner_defaults." + name, t.learner_defaults[name]);
+      }
+    }
   }
   r.finish();
   t.validate();
@@ -292,13 +313,8 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   for (const auto& name : learner_names()) {
     const YAML::Node sec = r.child(name);
     if (!sec || sec.IsNull()) continue;
-    if (!sec.IsMap()) bad(file, name, "must be a mapping of the learner's settings");
     auto& params = c.learner_params[name];
-    for (const auto& kv : sec) {
-      const std::string k = kv.first.as<std::string>();
-      if (!kv.second.IsScalar()) bad(file, name + "." + k, "must be a number, true/false or a word");
-      params[k] = kv.second.Scalar();
-    }
+    read_learner_section(sec, file, name, params);
     try {
       learner_settings(name, params);
     } catch (const std::invalid_argument& e) {

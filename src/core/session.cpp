@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iomanip>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <sys/stat.h>
@@ -74,19 +75,24 @@ void SessionConfig::validate() const {
                                 {"noise.floor", noise_floor}})
     if (!(v >= 0) || !std::isfinite(v)) bad(name, "must be finite and >= 0");
   if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
-  for (const auto& section : learner_params) {
+  for (const auto& section : learner_params)
     if (!find_learner(section.first))
       bad(section.first, "not a registered learner's settings section (registered: " + learner_list() + ")");
-    if (section.first != method)  // the method's own section is validated below
-      learner_settings(section.first, section.second)->validate(learner_context());  // "SECTION.KEY: ..."
-  }
+  std::set<std::string> given;  // every section given, by the session or the task; the method's is validated below
+  for (const auto& section : learner_params) given.insert(section.first);
+  for (const auto& section : task.learner_defaults) given.insert(section.first);
+  given.erase(method);
+  for (const auto& section : given)
+    learner_settings(section, params_for(section))->validate(learner_context());  // "SECTION.KEY: ..."
   learner_settings(method, method_params())->validate(learner_context());
 }
 
-const std::map<std::string, std::string>& SessionConfig::method_params() const {
-  static const std::map<std::string, std::string> none;
-  const auto it = learner_params.find(method);
-  return it == learner_params.end() ? none : it->second;
+std::map<std::string, std::string> SessionConfig::params_for(const std::string& section) const {
+  std::map<std::string, std::string> out;
+  if (const auto t = task.learner_defaults.find(section); t != task.learner_defaults.end()) out = t->second;
+  if (const auto s = learner_params.find(section); s != learner_params.end())
+    for (const auto& kv : s->second) out[kv.first] = kv.second;
+  return out;
 }
 
 LearnerContext SessionConfig::learner_context() const {

@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "hsbc_alignment/core/learner.hpp"
+
 namespace hsbc {
 
 namespace {
@@ -121,6 +123,15 @@ void TaskSpec::validate() const {
   if (!(eta >= 0.0 && eta <= 1.0)) bad("task.eta", "must be in [0, 1]");
   if (random_rounds < 0) bad("task.random_rounds", "must be >= 0");
   if (segment_pairs_per_traj < 1) bad("task.segment_pairs_per_traj", "must be >= 1");
+  for (const auto& [section, params] : learner_defaults) {  // keys and types here; values against a session's context
+    if (!find_learner(section))                              // in SessionConfig::validate
+      bad("task.learner_defaults." + section, "not a registered learner (registered: " + learner_list() + ")");
+    try {
+      learner_settings(section, params);
+    } catch (const std::invalid_argument& e) {  // "hsbc.patiance: unknown key ..."
+      throw std::invalid_argument("task.learner_defaults." + std::string(e.what()));
+    }
+  }
 }
 
 Task::Task(const TaskSpec& spec) : spec_(spec) {

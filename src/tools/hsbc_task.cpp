@@ -3,8 +3,8 @@
 // TASK is a name under config/tasks/ or a path to a task YAML. Loads the task and its model, then prints what a
 // session will see: the model's size and timing, the actuators (the planner's actions), the reward-input features,
 // the ground-truth reward (registered, declared or none) with its quantities, a start state's features and reward,
-// and N control steps of random actions (stable or not, the reward's range). Exits 1 with the reason when the file,
-// the model, a feature or the reward is wrong.
+// the task's defaults for learners' settings, and N control steps of random actions (stable or not, the reward's
+// range). Exits 1 with the reason when the file, the model, a feature, the reward or a learner setting is wrong.
 #include <mujoco/mujoco.h>
 
 #include <algorithm>
@@ -113,6 +113,10 @@ int main(int argc, char** argv) {
       }
       std::printf("  reward at the start state: %.6g\n", task.true_reward(d.get(), u.data()));
     }
+    for (const auto& [section, params] : spec.learner_defaults)  // this task's learner settings
+      for (const auto& [key, value] : params)
+        std::printf("learner default: %s.%s = %s (a session's own setting wins)\n", section.c_str(), key.c_str(),
+                    value.c_str());
     if (steps > 0) {
       double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
       int done = 0;

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "hsbc_alignment/config/config_loader.hpp"
+#include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/core/learner.hpp"
 #include "run_command.hpp"
 
@@ -117,6 +118,52 @@ TEST(Config, BadTaskFilesNameTheFileOrField) {
       "t_key.yaml", "name: x\nmodel_file: " + kConfig + "/../models/cartpole.xml\nfeatures: [{type: ctrl}]\nframeskip: 3\n");
   msg = load_error({"task=" + unknown_key});
   EXPECT_NE(msg.find("task.frameskip"), std::string::npos) << msg;
+}
+
+// A task file may carry defaults for learners' settings (a robot whose members need longer training); they replace
+// the built-in defaults, the session's own settings win key by key, and checkpoints see the values in force.
+TEST(Config, TaskLearnerDefaultsApplyUnderTheSessionsOwn) {
+  const std::string head = "name: x\nmodel_file: " + kConfig + "/../models/cartpole.xml\nfeatures: [{type: qpos}, {type: ctrl}]\n";
+  const std::string task =
+      write_tmp("t_learners.yaml", head + "learner_defaults:\n  hsbc: {patience: 0, max_steps: 300}\n  bt: {steps: 77}\n");
+  auto value = [](const SessionConfig& c, const std::string& key) {
+    for (const auto& kv : learner_param_values(c.method, c.method_params()))
+      if (kv.first == key) return kv.second;
+    return std::string("(missing)");
+  };
+  const SessionConfig builtin = load_session(kConfig + "/session.yaml", {}, kConfig);
+  ASSERT_EQ(value(builtin, "hsbc.patience"), "40");  // the built-in default, for contrast
+  const SessionConfig c = load_session(kConfig + "/session.yaml", {"task=" + task}, kConfig);
+  EXPECT_EQ(value(c, "hsbc.patience"), "0");
+  EXPECT_EQ(value(c, "hsbc.max_steps"), "300");
+  EXPECT_EQ(c.params_for("bt").at("steps"), "77");
+  EXPECT_TRUE(c.learner_params.empty());  // the session gave none of its own
+  // the session's own setting wins for its key only
+  const SessionConfig own = load_session(kConfig + "/session.yaml", {"task=" + task, "hsbc.max_steps=50"}, kConfig);
+  EXPECT_EQ(value(own, "hsbc.max_steps"), "50");
+  EXPECT_EQ(value(own, "hsbc.patience"), "0");
+  // a checkpoint records the values in force: the same as a session that gives them itself
+  const SessionConfig given =
+      load_session(kConfig + "/session.yaml", {"task=" + write_tmp("t_plain.yaml", head), "hsbc.patience=0",
+                                               "hsbc.max_steps=300"}, kConfig);
+  const Task tk(c.task);
+  EXPECT_EQ(checkpoint_settings(c, tk), checkpoint_settings(given, tk));
+  EXPECT_NE(checkpoint_settings(builtin, tk), checkpoint_settings(c, tk));
+  // bad defaults name the task's field, or the learner's key when its value fails against the session
+  struct Case {
+    std::string block, field;
+  };
+  for (const auto& k : std::vector<Case>{{"learner_defaults: {hsbc: {patiance: 0}}", "task.learner_defaults.hsbc.patiance"},
+                                         {"learner_defaults: {hsbc: {patience: soon}}", "task.learner_defaults.hsbc.patience"},
+                                         {"learner_defaults: {dpo: {beta: 1}}", "task.learner_defaults.dpo"},
+                                         {"learner_defaults: {hsbc: 3}", "task.learner_defaults.hsbc"},
+                                         {"learner_defaults: {hsbc: {patience: [1]}}", "task.learner_defaults.hsbc.patience"},
+                                         {"learner_defaults: 5", "task.learner_defaults"},
+                                         {"learner_defaults: {hsbc: {patience: -1}}", "hsbc.patience"},
+                                         {"learner_defaults: {bt: {steps: 0}}", "bt.steps"}}) {
+    const std::string msg = load_error({"task=" + write_tmp("t_badlearner.yaml", head + k.block + "\n")});
+    EXPECT_EQ(msg.rfind(k.field, 0), 0u) << k.block << " -> " << msg;
+  }
 }
 
 TEST(SessionExecutable, BadInputExitsNonZeroWithAMessage) {

@@ -53,10 +53,13 @@ struct SessionConfig {
   double noise_start = 0.2, noise_decay = 0.002, noise_floor = 0.02;
   /// Learners' own settings as text, by section (a learner's name) and key, e.g. learner_params["hsbc"]["max_steps"]
   /// = "50" (YAML: `hsbc: {max_steps: 50}`; override: hsbc.max_steps=50). Keys not given keep the learner's
-  /// defaults (`hsbc_session --learners`); only the method's section is used, every one given is validated.
+  /// defaults (or the task's, task.learner_defaults); only the method's section is used, every one given is
+  /// validated.
   std::map<std::string, std::map<std::string, std::string>> learner_params;
-  /// The method's section of learner_params (empty when none is given).
-  const std::map<std::string, std::string>& method_params() const;
+  /// A learner's settings as given: the task's learner_defaults for it, overridden key by key by learner_params.
+  std::map<std::string, std::string> params_for(const std::string& section) const;
+  /// params_for(method): what the session's learner is made with (and what checkpoints compare).
+  std::map<std::string, std::string> method_params() const { return params_for(method); }
   /// What the learner gets from the session (input_dim 0 and no pool: the session fills them in).
   LearnerContext learner_context() const;
   void validate() const;              // throws std::invalid_argument naming the field

@@ -89,6 +89,10 @@ struct TaskSpec {
   int random_rounds = 5;
   int segment_pairs_per_traj = 2;
   CameraSpec camera;                // for rendering only: not part of what a trajectory depends on
+  /// This task's defaults for learners' settings, by section (a learner's name) and key, as text: e.g.
+  /// learner_defaults["hsbc"]["patience"] = "0" for a robot whose members need longer training. They replace the
+  /// learner's built-in defaults; a session's own settings (its `hsbc:` section, hsbc.patience=...) win over them.
+  std::map<std::string, std::map<std::string, std::string>> learner_defaults;
   void validate() const;            // throws std::invalid_argument naming the field
 };
 
