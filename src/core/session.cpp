@@ -75,11 +75,12 @@ void SessionConfig::validate() const {
                                 {"noise.floor", noise_floor}})
     if (!(v >= 0) || !std::isfinite(v)) bad(name, "must be finite and >= 0");
   if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
-  for (const auto& section : learner_params)
+  std::set<std::string> given;  // every section given, by the session or the task; the method's is validated below
+  for (const auto& section : learner_params) {
     if (!find_learner(section.first))
       bad(section.first, "not a registered learner's settings section (registered: " + learner_list() + ")");
-  std::set<std::string> given;  // every section given, by the session or the task; the method's is validated below
-  for (const auto& section : learner_params) given.insert(section.first);
+    given.insert(section.first);
+  }
   for (const auto& section : task.learner_defaults) given.insert(section.first);
   given.erase(method);
   for (const auto& section : given)
