@@ -35,7 +35,7 @@ def headings(path):
 
 def broken_links(page, root=ROOT):
     """(link, why) for each link of `page` that does not resolve inside `root`."""
-    bad = []
+    bad, known = [], {}  # known: each linked page's headings, read once
     with open(page, encoding="utf-8") as f:
         text = f.read()
     for link in LINK.findall(text):
@@ -47,8 +47,11 @@ def broken_links(page, root=ROOT):
             continue  # outside the repository (../shared/spec/hsbc.md)
         if not os.path.exists(target):
             bad.append((link, "no such file"))
-        elif frag and target.endswith(".md") and frag not in headings(target):
-            bad.append((link, "no heading '%s' in %s" % (frag, os.path.relpath(target, root))))
+        elif frag and target.endswith(".md"):
+            if target not in known:
+                known[target] = headings(target)
+            if frag not in known[target]:
+                bad.append((link, "no heading '%s' in %s" % (frag, os.path.relpath(target, root))))
     return bad
 
 
