@@ -110,7 +110,9 @@ RewardExpressionSpec reward_from_node(const YAML::Node& n, const std::string& fi
   return e;
 }
 
-TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
+// `file` is the task file (relative model paths are read from its folder); `origin` is what a refused value's message
+// names: the file, or the file with a session's task_overrides.
+TaskSpec task_from_node(const YAML::Node& root, const std::string& file, const std::string& origin) {
   TaskSpec t;
   Reader r(root, file, "task");
   r.get("name", t.name, true);
@@ -196,7 +198,11 @@ TaskSpec task_from_node(const YAML::Node& root, const std::string& file) {
     }
   }
   r.finish();
-  t.validate();
+  try {
+    t.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string(e.what()) + " (in " + origin + ")");
+  }
   return t;
 }
 
@@ -231,7 +237,7 @@ std::string default_config_dir() {
   return env && *env ? std::string(env) : std::string(HSBC_SOURCE_CONFIG_DIR);
 }
 
-TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path); }
+TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path, path); }
 
 RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name) {
   const YAML::Node root = load_yaml(path);
@@ -275,7 +281,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
           t[k] = kv.second;
         }
       }
-      c.task = task_from_node(t, task_file);
+      c.task = task_from_node(t, task_file, task_file + " with task_overrides from " + file);
     }
   }
   r.get("method", c.method);

@@ -118,6 +118,15 @@ TEST(Config, BadTaskFilesNameTheFileOrField) {
       "t_key.yaml", "name: x\nmodel_file: " + kConfig + "/../models/cartpole.xml\nfeatures: [{type: ctrl}]\nframeskip: 3\n");
   msg = load_error({"task=" + unknown_key});
   EXPECT_NE(msg.find("task.frameskip"), std::string::npos) << msg;
+  // a value the task refuses names the field and the file it came from, or the session's task_overrides
+  const std::string bad_value = write_tmp(
+      "t_value.yaml", "name: x\nmodel_file: " + kConfig + "/../models/cartpole.xml\nfeatures: [{type: ctrl}]\nframe_skip: 0\n");
+  msg = load_error({"task=" + bad_value});
+  EXPECT_EQ(msg.rfind("task.frame_skip", 0), 0u) << msg;
+  EXPECT_NE(msg.find("t_value.yaml"), std::string::npos) << msg;
+  msg = load_error({"task_overrides.frame_skip=0"});
+  EXPECT_EQ(msg.rfind("task.frame_skip", 0), 0u) << msg;
+  EXPECT_NE(msg.find("cartpole.yaml with task_overrides from"), std::string::npos) << msg;
 }
 
 // A task file may carry defaults for learners' settings (a robot whose members need longer training); they replace
