@@ -6,6 +6,8 @@
 #include <fstream>
 #include <set>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 #ifndef HSBC_SOURCE_CONFIG_DIR
 #define HSBC_SOURCE_CONFIG_DIR "config"
@@ -15,8 +17,31 @@ namespace hsbc {
 
 namespace {
 
-[[noreturn]] void bad(const std::string& file, const std::string& key, const std::string& what) {
-  throw std::invalid_argument(key + ": " + what + " (in " + file + ")");
+// Where the values being read came from, for messages: a file, and the keys set on top of it from elsewhere (a
+// command line's key=value overrides, a session's task_overrides) with what to say for them.
+struct Source {
+  Source(std::string f) : file(std::move(f)) {}  // NOLINT: a plain file converts
+  std::string file;  // relative model paths of a task start from its folder
+  std::vector<std::pair<std::string, std::string>> given;  // dotted key -> "from the override 'k=v'"
+  // The key's origin: "in FILE", or what was given for it, for a key that is the given one, inside it or above it.
+  std::string where(const std::string& key) const {
+    auto within = [](const std::string& inner, const std::string& outer) {
+      return inner.size() > outer.size() && inner.compare(0, outer.size(), outer) == 0 &&
+             (inner[outer.size()] == '.' || inner[outer.size()] == '[');
+    };
+    for (const auto& [k, w] : given)
+      if (key == k || within(key, k) || within(k, key)) return w;
+    return "in " + file;
+  }
+  // An error of a validate() ("key: what") with the origin of its key added.
+  [[noreturn]] void rethrow(const std::invalid_argument& e) const {
+    const std::string msg = e.what();
+    throw std::invalid_argument(msg + " (" + where(msg.substr(0, msg.find(':'))) + ")");
+  }
+};
+
+[[noreturn]] void bad(const Source& src, const std::string& key, const std::string& what) {
+  throw std::invalid_argument(key + ": " + what + " (" + src.where(key) + ")");
 }
 
 std::string dir_of(const std::string& path) {
@@ -41,7 +66,7 @@ YAML::Node load_yaml(const std::string& path) {
 // Reads the keys of a map one by one, refusing unknown ones.
 class Reader {
  public:
-  Reader(const YAML::Node& n, std::string file, std::string prefix) : n_(n), file_(std::move(file)), prefix_(std::move(prefix)) {
+  Reader(const YAML::Node& n, Source file, std::string prefix) : n_(n), file_(std::move(file)), prefix_(std::move(prefix)) {
     if (n_ && !n_.IsNull() && !n_.IsMap()) bad(file_, prefix_.empty() ? "config" : prefix_, "must be a mapping");
   }
   template <class T>
@@ -73,11 +98,12 @@ class Reader {
 
  private:
   YAML::Node n_;
-  std::string file_, prefix_;
+  Source file_;
+  std::string prefix_;
   std::set<std::string> seen_;
 };
 
-void read_mppi(const YAML::Node& n, const std::string& file, const std::string& prefix, MppiSettings& m) {
+void read_mppi(const YAML::Node& n, const Source& file, const std::string& prefix, MppiSettings& m) {
   Reader r(n, file, prefix);
   r.get("samples", m.samples);
   r.get("horizon", m.horizon);
@@ -90,7 +116,7 @@ void read_mppi(const YAML::Node& n, const std::string& file, const std::string& 
 }
 
 // A learner's settings section ({max_steps: 200, trainer: reference}) as text by key; `field` names it in errors.
-void read_learner_section(const YAML::Node& sec, const std::string& file, const std::string& field,
+void read_learner_section(const YAML::Node& sec, const Source& file, const std::string& field,
                           std::map<std::string, std::string>& params) {
   if (!sec.IsMap()) bad(file, field, "must be a mapping of the learner's settings");
   for (const auto& kv : sec) {
@@ -100,24 +126,27 @@ void read_learner_section(const YAML::Node& sec, const std::string& file, const 
   }
 }
 
-RewardExpressionSpec reward_from_node(const YAML::Node& n, const std::string& file, const std::string& prefix) {
+RewardExpressionSpec reward_from_node(const YAML::Node& n, const Source& file, const std::string& prefix) {
   RewardExpressionSpec e;
   Reader d(n, file, prefix);
   d.get("expression", e.expression, true);
   d.get("quantities", e.quantities);
-  d.get("constants", e.constants);
+  const YAML::Node cs = d.child("constants");  // key by key, so that a bad value is named
+  if (cs && !cs.IsNull()) {
+    if (!cs.IsMap()) bad(file, prefix + ".constants", "must map names to numbers");
+    Reader c(cs, file, prefix + ".constants");
+    for (const auto& kv : cs) c.get(kv.first.as<std::string>(), e.constants[kv.first.as<std::string>()]);
+  }
   d.finish();
   return e;
 }
 
-// `file` is the task file (relative model paths are read from its folder); `origin` is what a refused value's message
-// names: the file, or the file with a session's task_overrides.
-TaskSpec task_from_node(const YAML::Node& root, const std::string& file, const std::string& origin) {
+TaskSpec task_from_node(const YAML::Node& root, const Source& file) {
   TaskSpec t;
   Reader r(root, file, "task");
   r.get("name", t.name, true);
   r.get("model_file", t.model_file, true);
-  if (!t.model_file.empty() && t.model_file[0] != '/') t.model_file = dir_of(file) + "/" + t.model_file;
+  if (!t.model_file.empty() && t.model_file[0] != '/') t.model_file = dir_of(file.file) + "/" + t.model_file;
   r.get("timestep", t.timestep);
   r.get("frame_skip", t.frame_skip);
   r.get("integrator", t.integrator);
@@ -201,7 +230,7 @@ TaskSpec task_from_node(const YAML::Node& root, const std::string& file, const s
   try {
     t.validate();
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(std::string(e.what()) + " (in " + origin + ")");
+    file.rethrow(e);
   }
   return t;
 }
@@ -237,7 +266,7 @@ std::string default_config_dir() {
   return env && *env ? std::string(env) : std::string(HSBC_SOURCE_CONFIG_DIR);
 }
 
-TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path, path); }
+TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path); }
 
 RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name) {
   const YAML::Node root = load_yaml(path);
@@ -259,14 +288,26 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
                            const std::string& config_dir) {
   YAML::Node root = path.empty() ? YAML::Node(YAML::NodeType::Map) : load_yaml(path);
   if (!root.IsMap()) throw std::invalid_argument("config: '" + path + "' must be a mapping");
+  std::vector<std::string> own_task_keys;  // the file's own task_overrides, before the command line adds to them
+  if (const YAML::Node to = static_cast<const YAML::Node&>(root)["task_overrides"]; to && to.IsMap())
+    for (const auto& kv : to) own_task_keys.push_back(kv.first.as<std::string>());
   for (const auto& ov : overrides) apply_override(root, ov);
-  const std::string file = path.empty() ? "<overrides>" : path;
+  // messages name the override a key came from, else the file; task keys likewise, through task_overrides
+  Source file(path.empty() ? "<overrides>" : path);
+  Source task_source("");
+  for (const auto& ov : overrides) {
+    const std::string key = ov.substr(0, ov.find('=')), from = "from the override '" + ov + "'";
+    file.given.emplace_back(key, from);
+    if (key.rfind("task_overrides.", 0) == 0) task_source.given.emplace_back("task" + key.substr(14), from);
+  }
+  for (const auto& k : own_task_keys) task_source.given.emplace_back("task." + k, "from task_overrides in " + file.file);
   SessionConfig c;
   Reader r(root, file, "");
   std::string task = "cartpole";
   r.get("task", task);
   const std::string task_file = resolve_task(task, config_dir);
   c.task = load_task_file(task_file);
+  task_source.file = task_file;
   // Task fields may be overridden from the session: task_overrides.<key> (same keys as the task file).
   {
     const YAML::Node to = r.child("task_overrides");
@@ -281,7 +322,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
           t[k] = kv.second;
         }
       }
-      c.task = task_from_node(t, task_file, task_file + " with task_overrides from " + file);
+      c.task = task_from_node(t, task_source);
     }
   }
   r.get("method", c.method);
@@ -324,11 +365,17 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
     try {
       learner_settings(name, params);
     } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(std::string(e.what()) + " (in " + file + ")");
+      file.rethrow(e);
     }
   }
   r.finish();
-  c.validate();
+  try {
+    c.validate();
+  } catch (const std::invalid_argument& e) {  // a value given by an override is named as such
+    const std::string msg = e.what(), key = msg.substr(0, msg.find(':'));
+    if (file.where(key) == "in " + file.file) throw;
+    file.rethrow(e);
+  }
   return c;
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <deque>
 #include <stdexcept>
 
@@ -66,6 +67,31 @@ void setup_parser(mu::Parser& p, const RewardExpressionSpec& s) {
   for (const auto& kv : s.constants) p.DefineConst(kv.first, kv.second);
 }
 
+// muParser's message without the position it appends to some (ours follows with a caret), and a name used as a
+// function that is none said as such (muParser reports the parenthesis after it).
+std::string parser_message(const mu::Parser::exception_type& e, const mu::Parser& p, const std::string& expr) {
+  std::string msg = e.GetMsg();
+  for (const char* tail : {" at expression position ", " at position "}) {
+    const auto k = msg.rfind(tail);
+    if (k != std::string::npos && msg.find_first_not_of("0123456789", k + std::strlen(tail)) == std::string::npos &&
+        k + std::strlen(tail) < msg.size())
+      msg.erase(k);
+  }
+  const auto pos = static_cast<size_t>(std::max(0, e.GetPos()));
+  if (e.GetCode() == mu::ecUNEXPECTED_PARENS && pos < expr.size() && expr[pos] == '(') {
+    size_t b = pos;
+    while (b > 0 && expr[b - 1] == ' ') --b;
+    size_t a = b;
+    while (a > 0 && is_name_char(expr[a - 1])) --a;
+    if (a < b && is_name_start(expr[a])) {
+      std::string known;
+      for (const auto& kv : p.GetFunDef()) known += (known.empty() ? "" : ", ") + kv.first;
+      return "'" + expr.substr(a, b - a) + "' is not a function (functions: " + known + ")";
+    }
+  }
+  return msg;
+}
+
 int axis_of(const std::string& a) { return a == "x" ? 0 : a == "y" ? 1 : a == "z" ? 2 : -1; }
 
 }  // namespace
@@ -108,7 +134,7 @@ RewardExpression::RewardExpression(const RewardExpressionSpec& spec, const mjMod
       for (const auto& kv : p.GetUsedVar()) used[kv.first] = "";
       p.Eval();  // the whole expression compiles (arguments, operators)
     } catch (const mu::Parser::exception_type& e) {
-      throw std::invalid_argument(where + ": " + e.GetMsg() +
+      throw std::invalid_argument(where + ": " + parser_message(e, p, spec_.expression) +
                                   at(spec_.expression, static_cast<size_t>(std::max(0, e.GetPos()))));
     }
   }

@@ -112,7 +112,7 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   if (!task_->has_true_reward() && cfg_.teacher != "none")
     bad("task.true_reward", "missing: the teacher '" + cfg_.teacher + "' answers from the ground-truth reward and task '" +
                                 cfg_.task.name + "' declares none; add a true_reward to the task file, or let people "
-                                "answer (teacher: none; learn.launch teacher:=none)");
+                                "answer in a ROS session (roslaunch hsbc_alignment learn.launch task:=<this task> teacher:=none)");
   pool_ = std::make_shared<ThreadPool>(cfg_.threads);
   planner_ = std::make_unique<MppiPlanner>(task_, pool_);
   provider_ = std::make_shared<LocalRolloutProvider>(*planner_);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <stdexcept>
 #include <string>
@@ -22,6 +23,12 @@ const char* kFeatureVocabulary = "qpos, qvel, sincos, ctrl, body_z, body_vel, bo
 
 void mujoco_error_handler(const char* msg) { throw std::runtime_error(std::string("MuJoCo error: ") + msg); }
 void mujoco_warning_handler(const char*) {}  // counted in mjData::warning; reported by the callers
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
 
 int joint_qpos_width(int type) {
   switch (type) {
@@ -61,7 +68,9 @@ void parse_slice(const std::string& item, const std::string& field, std::string&
   } catch (const std::exception&) {
     bad(field, "malformed coordinate slice '" + item + "'");
   }
-  if (a < 0 || b > width_of_name || a >= b) bad(field, "coordinate slice '" + item + "' out of range");
+  if (a < 0 || b > width_of_name || a >= b)
+    bad(field, "coordinate slice '" + item + "' out of range (the joint has " + std::to_string(width_of_name) +
+                   (width_of_name == 1 ? " coordinate: [0:1])" : " coordinates: [0:" + std::to_string(width_of_name) + "])"));
 }
 
 }  // namespace
@@ -108,6 +117,13 @@ void TaskSpec::validate() const {
         f.type != "body_vel" && f.type != "body_upright")
       bad(field + ".type", "unknown feature '" + f.type + "' (known: " + kFeatureVocabulary + ")");
     if (!(f.clip >= 0.0) || !std::isfinite(f.clip)) bad(field + ".clip", "must be finite and >= 0 (0 = no clipping)");
+    if (f.clip > 0 && f.type != "qvel" && f.type != "body_vel")
+      bad(field + ".clip", "only qvel and body_vel features are clipped, not '" + f.type + "'");
+    if (!f.exclude.empty() && f.type != "qpos" && f.type != "qvel")
+      bad(field + ".exclude", "only qpos and qvel features take exclude, not '" + f.type + "'");
+    for (size_t a = 0; a < f.names.size(); ++a)
+      if (std::find(f.names.begin(), f.names.begin() + static_cast<long>(a), f.names[a]) != f.names.begin() + static_cast<long>(a))
+        bad(field + ".names", "'" + f.names[a] + "' is listed twice");
     if ((f.type == "sincos" || f.type == "body_z" || f.type == "body_vel" || f.type == "body_upright") && f.names.empty())
       bad(field + ".names", "feature '" + f.type + "' needs at least one name");
   }
@@ -172,10 +188,16 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
     if (id < 0) bad(field, "no body named '" + name + "' in " + spec_.model_file);
     return id;
   };
-  auto joint_name = [&](int j) {
+  auto joint_name = [&](int j) {  // unnamed joints (allowed when a feature lists none) by their index
     const char* n = mj_id2name(m, mjOBJ_JOINT, j);
-    return n ? std::string(n) : "joint" + std::to_string(j);
+    return n && *n ? std::string(n) : "joint#" + std::to_string(j);
   };
+  auto has_body = [&](const std::string& name) { return mj_name2id(m, mjOBJ_BODY, name.c_str()) >= 0; };
+  if (!spec_.camera.camera.empty() && mj_name2id(m, mjOBJ_CAMERA, spec_.camera.camera.c_str()) < 0)
+    bad("task.camera.camera", "no camera named '" + spec_.camera.camera + "' in " + spec_.model_file +
+                                  " (leave it out for the free camera)");
+  if (!spec_.camera.track_body.empty() && !has_body(spec_.camera.track_body))
+    bad("task.camera.track_body", "no body named '" + spec_.camera.track_body + "' in " + spec_.model_file);
 
   for (size_t i = 0; i < spec_.features.size(); ++i) {
     const auto& f = spec_.features[i];
@@ -185,22 +207,23 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
     if (f.type == "qpos" || f.type == "qvel") {
       const bool pos = f.type == "qpos";
       c.kind = pos ? kQpos : kQvel;
-      std::vector<std::string> items = f.names;
-      if (items.empty())
-        for (int j = 0; j < m->njnt; ++j) items.push_back(joint_name(j));
-      for (const auto& ex : f.exclude) joint_id(ex, "task.features[" + std::to_string(i) + "].exclude");
-      for (const auto& item : items) {
-        const std::string base = item.substr(0, item.find('['));
-        if (std::find(f.exclude.begin(), f.exclude.end(), base) != f.exclude.end()) continue;
-        const int j = joint_id(base, field);
+      std::vector<int> excluded;
+      for (const auto& ex : f.exclude) excluded.push_back(joint_id(ex, "task.features[" + std::to_string(i) + "].exclude"));
+      // (joint, slice) per item: the named ones, or every joint by index (a model's joints need no names for this)
+      std::vector<std::pair<int, std::string>> items;
+      for (const auto& item : f.names) items.emplace_back(joint_id(item.substr(0, item.find('[')), field), item);
+      if (f.names.empty())
+        for (int j = 0; j < m->njnt; ++j) items.emplace_back(j, "");
+      for (const auto& [j, item] : items) {
+        if (std::find(excluded.begin(), excluded.end(), j) != excluded.end()) continue;
         const int width = pos ? joint_qpos_width(m->jnt_type[j]) : joint_dof_width(m->jnt_type[j]);
         std::string nm;
-        int a0, b0;
-        parse_slice(item, field, nm, a0, b0, width);
+        int a0 = 0, b0 = width;
+        if (!item.empty()) parse_slice(item, field, nm, a0, b0, width);
         const int adr = pos ? m->jnt_qposadr[j] : m->jnt_dofadr[j];
         for (int k = a0; k < b0; ++k) {
           c.idx.push_back(adr + k);
-          feature_names_.push_back(f.type + ":" + base + (width > 1 ? "[" + std::to_string(k) + "]" : ""));
+          feature_names_.push_back(f.type + ":" + joint_name(j) + (width > 1 ? "[" + std::to_string(k) + "]" : ""));
         }
       }
     } else if (f.type == "sincos") {
@@ -245,10 +268,16 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
 
   for (size_t i = 0; i < spec_.start_qpos.size(); ++i) {
     const auto& jv = spec_.start_qpos[i];
-    const std::string field = "task.start.qpos[" + std::to_string(i) + "]";
+    const std::string field = "task.start.qpos." + jv.joint;
     const int j = joint_id(jv.joint, field);
     if (static_cast<int>(jv.values.size()) != joint_qpos_width(m->jnt_type[j]))
-      bad(field, "joint '" + jv.joint + "' needs " + std::to_string(joint_qpos_width(m->jnt_type[j])) + " values");
+      bad(field, "joint '" + jv.joint + "' takes " + std::to_string(joint_qpos_width(m->jnt_type[j])) +
+                     (joint_qpos_width(m->jnt_type[j]) == 1 ? " value" : " values"));
+    const bool ranged = m->jnt_limited[j] && (m->jnt_type[j] == mjJNT_HINGE || m->jnt_type[j] == mjJNT_SLIDE);
+    if (ranged && (jv.values[0] < m->jnt_range[2 * j] || jv.values[0] > m->jnt_range[2 * j + 1]))
+      bad(field, "joint '" + jv.joint + "': " + num(jv.values[0]) + " is outside its range [" +
+                     num(m->jnt_range[2 * j]) + ", " + num(m->jnt_range[2 * j + 1]) +
+                     (m->jnt_type[j] == mjJNT_HINGE ? "] (radians, whatever the model's angle unit)" : "]"));
   }
 
   if (!spec_.true_reward.empty()) true_reward_ = RewardRegistry::instance().make(spec_.true_reward, m);

@@ -100,8 +100,9 @@ int main(int argc, char** argv) {
     for (float v : f) std::printf(" %.4g", v);
     std::printf("\n");
     if (!task.has_true_reward()) {
-      std::printf("ground-truth reward: none. Sessions are answered by people (teacher: none, learn.launch "
-                  "teacher:=none); a synthetic teacher, the oracle and Pearson need one (task.true_reward)\n");
+      std::printf("ground-truth reward: none. People answer, in a ROS session (roslaunch hsbc_alignment learn.launch "
+                  "task:=%s teacher:=none); a synthetic teacher, the oracle and Pearson need one (task.true_reward)\n",
+                  which.c_str());
     } else {
       if (const hsbc::RewardExpression* r = task.declared_reward()) {
         std::printf("ground-truth reward: declared: %s\n", r->expression().c_str());
@@ -111,7 +112,13 @@ int main(int argc, char** argv) {
       } else {
         std::printf("ground-truth reward: registered C++ function '%s'\n", spec.true_reward.c_str());
       }
-      std::printf("  reward at the start state: %.6g\n", task.true_reward(d.get(), u.data()));
+      const double r0 = task.true_reward(d.get(), u.data());
+      std::printf("  reward at the start state: %.6g\n", r0);
+      if (!std::isfinite(r0)) {
+        std::fprintf(stderr, "hsbc_task: error: the reward is not finite at the start state (%g): check the expression "
+                             "(a division by zero, sqrt or log of a negative)\n", r0);
+        return 1;
+      }
     }
     for (const auto& [section, params] : spec.learner_defaults)  // this task's learner settings
       for (const auto& [key, value] : params)
@@ -132,7 +139,8 @@ int main(int argc, char** argv) {
           if (!std::isfinite(v)) stable = false;
         if (task.has_true_reward()) {
           if (!std::isfinite(r)) {
-            std::printf("random actions: the reward is not finite (%g) at step %d\n", r, done);
+            std::fprintf(stderr, "hsbc_task: error: random actions: the reward is not finite (%g) at control step %d\n",
+                         r, done);
             return 1;
           }
           lo = std::min(lo, r), hi = std::max(hi, r), sum += r;
@@ -150,7 +158,7 @@ int main(int argc, char** argv) {
       std::printf("\n");
     }
     std::printf("ok: task '%s' is ready%s\n", spec.name.c_str(),
-                task.has_true_reward() ? "" : " for sessions answered by people (teacher: none)");
+                task.has_true_reward() ? "" : " for sessions answered by people (a ROS session, teacher:=none)");
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "hsbc_task: error: " << e.what() << "\n";

@@ -63,7 +63,8 @@ TEST(BringYourOwnRobot, ABrokenTaskFileIsRefusedWithTheReason) {
            {"(1 - 0.1 * (u1^2", "(1 - 0.1 * (u1^^2", "task.true_reward.expression"},
            {"names: [shoulder, elbow]}\n  - {type: qvel", "names: [shoulder, wrist]}\n  - {type: qvel", "no joint named 'wrist'"},
            {"../../models/reacher.xml", "../../models/no_such_arm.xml", "task.model_file: cannot open"},
-           {"frame_skip: 2", "frame_skip: 0", "task.frame_skip: must be >= 1"}}) {
+           {"frame_skip: 2", "frame_skip: 0", "task.frame_skip: must be >= 1"},
+           {"(1 - 0.1 * (u1^2", "(log(-1) - 0.1 * (u1^2", "the reward is not finite at the start state"}}) {
     const std::string path = broken_copy(c.from, c.to);
     const RunResult r = run_command(kTask + " check " + path);
     EXPECT_EQ(r.status, 1) << c.to << "\n" << r.output;

@@ -126,7 +126,39 @@ TEST(Config, BadTaskFilesNameTheFileOrField) {
   EXPECT_NE(msg.find("t_value.yaml"), std::string::npos) << msg;
   msg = load_error({"task_overrides.frame_skip=0"});
   EXPECT_EQ(msg.rfind("task.frame_skip", 0), 0u) << msg;
-  EXPECT_NE(msg.find("cartpole.yaml with task_overrides from"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("(from the override 'task_overrides.frame_skip=0')"), std::string::npos) << msg;
+}
+
+// A key given on the command line is named as such, not blamed on the file it was laid over.
+TEST(Config, ErrorsNameTheOverrideAKeyCameFrom) {
+  struct Case {
+    std::vector<std::string> overrides;
+    std::string start, origin;
+  };
+  const std::string file = "(in " + kConfig + "/session.yaml)";
+  for (const auto& k : std::vector<Case>{
+           {{"round=6"}, "round: unknown key", "(from the override 'round=6')"},
+           {{"members=x"}, "members: has the wrong type", "(from the override 'members=x')"},
+           {{"members=1"}, "members:", "(from the override 'members=1')"},
+           {{"hsbc.patiance=0"}, "hsbc.patiance", "(from the override 'hsbc.patiance=0')"},
+           {{"noise.stat=1"}, "noise.stat: unknown key", "(from the override 'noise.stat=1')"},
+           {{"task_overrides.train_mpi.samples=32"}, "task.train_mpi: unknown key",
+            "(from the override 'task_overrides.train_mpi.samples=32')"},
+           {{"task_overrides.train_mppi.samples=0"}, "task.train_mppi.samples",
+            "(from the override 'task_overrides.train_mppi.samples=0')"}}) {
+    const std::string msg = load_error(k.overrides);
+    EXPECT_EQ(msg.rfind(k.start, 0), 0u) << msg;
+    EXPECT_NE(msg.find(k.origin), std::string::npos) << msg;
+    EXPECT_EQ(msg.find(file), std::string::npos) << msg;
+  }
+  // a key of the file itself is still named with the file
+  const std::string session = write_tmp("s_badkey.yaml", "rounds: 3\nround: 6\n");
+  std::string msg = load_error({"seed=2"}, session);
+  EXPECT_NE(msg.find("round: unknown key (in " + session + ")"), std::string::npos) << msg;
+  // a task key from the session file's task_overrides is named with them
+  const std::string with_task = write_tmp("s_taskkey.yaml", "task_overrides: {frame_skp: 2}\n");
+  msg = load_error({}, with_task);
+  EXPECT_NE(msg.find("task.frame_skp: unknown key (from task_overrides in " + with_task + ")"), std::string::npos) << msg;
 }
 
 // A task file may carry defaults for learners' settings (a robot whose members need longer training); they replace

@@ -171,6 +171,18 @@ TEST(DeclaredReward, ErrorsNameTheQuantityAndWhereItIs) {
   EXPECT_NE(msg.find("task.true_reward.expression"), std::string::npos) << msg;
   EXPECT_NE(msg.find("position"), std::string::npos) << msg;
 
+  // a misspelt function is named as such; each message gives its position once
+  msg = hsbc_test::refusal(reacher_with("1 + expo(qpos.elbow)"));
+  EXPECT_NE(msg.find("'expo' is not a function (functions: "), std::string::npos) << msg;
+  EXPECT_NE(msg.find("clip"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("at position 8"), std::string::npos) << msg;
+  for (const std::string e : {"1 + expo(qpos.elbow)", "qpos.elbow +", "clip(qpos.elbow, 0)", "2 * (qpos.elbow + 1"}) {
+    msg = hsbc_test::refusal(reacher_with(e));
+    const auto first = msg.find("position");
+    ASSERT_NE(first, std::string::npos) << msg;
+    EXPECT_EQ(msg.find("position", first + 1), std::string::npos) << e << " -> " << msg;
+  }
+
   msg = hsbc_test::refusal(reacher_with("speed * 2"));
   EXPECT_NE(msg.find("'speed'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unknown name"), std::string::npos) << msg;

@@ -83,6 +83,7 @@ TEST(Mppi, UnstableSamplesAreDroppedAndReported) {
     </body></worldbody><actuator><motor joint="slider" gear="1e12" ctrllimited="true" ctrlrange="-1 1"/></actuator></mujoco>)";
   TaskSpec s = cartpole()->spec();
   s.model_file = xml;
+  s.camera = CameraSpec{};  // cartpole's names a camera of its own model
   auto task = std::make_shared<const Task>(s);
   MppiPlanner planner(task, 2);
   RolloutRequest req;

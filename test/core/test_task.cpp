@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 
 #include "task_testing.hpp"
 #include "hsbc_alignment/config/config_loader.hpp"
@@ -158,6 +159,7 @@ TEST(Task, UnstableSimulationIsReportedNotFatal) {
   s.features = {FeatureSpec{"qpos", {}, {}, 0}, FeatureSpec{"ctrl", {}, {}, 0}};
   s.true_reward.clear();
   s.start_qpos.clear();
+  s.camera = CameraSpec{};  // cartpole's names a camera of its own model
   Task t(s);
   auto d = t.make_data();
   Rng rng(1);
@@ -201,6 +203,52 @@ TEST(Task, BadFeaturesNameTheField) {
   s.true_reward = "no_such_reward";
   msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("task.true_reward"), std::string::npos) << msg;
+}
+
+// What a model brought from elsewhere may look like: an unnamed joint, its own timestep, a camera or body the task
+// names wrongly, a start outside a joint's range, feature keys that mean nothing for their type.
+TEST(Task, OwnModelsAreReadAsTheyAreAndMisfitsNamed) {
+  TaskSpec s;
+  s.name = "own";
+  s.model_file = write_tmp("own.xml", R"(<mujoco><compiler angle="radian"/><option timestep="0.004"/><worldbody>
+      <body name="arm"><joint name="hinge" type="hinge" axis="0 1 0" range="-1 1" limited="true"/><geom size="0.1"/>
+        <body pos="0 0 -0.3"><joint type="slide" axis="1 0 0"/><geom size="0.05"/></body></body></worldbody>
+      <actuator><motor joint="hinge" ctrlrange="0 1" ctrllimited="true"/></actuator></mujoco>)");
+  s.features = {FeatureSpec{"qpos", {}, {}, 0}, FeatureSpec{"qvel", {}, {}, 0}, FeatureSpec{"ctrl", {}, {}, 0}};
+  {
+    const Task t(s);
+    EXPECT_EQ(t.feature_names(), (std::vector<std::string>{"qpos:hinge", "qpos:joint#1", "qvel:hinge", "qvel:joint#1",
+                                                           "ctrl:0"}));
+    EXPECT_DOUBLE_EQ(t.model()->opt.timestep, 0.004);  // no timestep in the task: the model's
+  }
+  s.features[0].exclude = {"hinge"};
+  EXPECT_EQ(Task(s).feature_names()[0], "qpos:joint#1");
+  s.features[0].exclude.clear();
+
+  struct Case {
+    std::function<void(TaskSpec&)> change;
+    std::string field, what;
+  };
+  for (const auto& c : std::vector<Case>{
+           {[](TaskSpec& t) { t.camera.camera = "top"; }, "task.camera.camera", "no camera named 'top'"},
+           {[](TaskSpec& t) { t.camera.track_body = "torso"; }, "task.camera.track_body", "no body named 'torso'"},
+           {[](TaskSpec& t) { t.start_qpos = {{"hinge", {1.5}}}; }, "task.start.qpos.hinge",
+            "1.5 is outside its range [-1, 1] (radians"},
+           {[](TaskSpec& t) { t.start_qpos = {{"hinge", {0.1, 0.2}}}; }, "task.start.qpos.hinge", "takes 1 value"},
+           {[](TaskSpec& t) { t.features[2].clip = 3; }, "task.features[2].clip", "only qvel and body_vel"},
+           {[](TaskSpec& t) { t.features[2].exclude = {"hinge"}; }, "task.features[2].exclude", "only qpos and qvel"},
+           {[](TaskSpec& t) { t.features[0].names = {"hinge", "hinge"}; }, "task.features[0].names",
+            "'hinge' is listed twice"},
+           {[](TaskSpec& t) { t.features[0].names = {"hinge[0:2]"}; }, "task.features[0].names",
+            "out of range (the joint has 1 coordinate: [0:1])"}}) {
+    TaskSpec bad = s;
+    c.change(bad);
+    const std::string msg = hsbc_test::refusal(bad);
+    EXPECT_EQ(msg.rfind(c.field + ": ", 0), 0u) << msg;
+    EXPECT_NE(msg.find(c.what), std::string::npos) << msg;
+  }
+  s.start_qpos = {{"hinge", {0.9}}};  // inside the range
+  EXPECT_NO_THROW(Task{s});
 }
 
 TEST(Task, UserRewardsRegisterByName) {

@@ -14,7 +14,7 @@
 
 namespace hsbc {
 
-/// One group of reward-input features. Vocabulary (see docs/features.md):
+/// One group of reward-input features. Vocabulary (see docs/own_robot.md):
 ///   qpos      joint coordinates of `names` (all joints when empty, minus `exclude`); "joint[a:b]" picks coords
 ///   qvel      joint velocities of `names` (as qpos), clipped to +-clip when clip > 0
 ///   sincos    sin and cos of the hinge joints in `names`
@@ -65,7 +65,7 @@ struct CameraSpec {
 struct TaskSpec {
   std::string name;
   std::string model_file;           // absolute, or relative to the directory of the file that named it
-  double timestep = 0.01;           // overrides the model's option timestep when > 0
+  double timestep = 0.0;            // overrides the model's option timestep when > 0 (0: the model's)
   int frame_skip = 1;               // mj_steps per control step
   std::string integrator;           // "", "euler", "rk4", "implicit" ("" keeps the model's)
   bool disable_contacts = false;
