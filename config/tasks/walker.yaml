@@ -30,3 +30,6 @@ eta: 0.75
 random_rounds: 5
 segment_pairs_per_traj: 2
 camera: {track_body: torso, distance: 3, azimuth: 90, elevation: -10}   # rendered query clips: follows the walker
+# HSBC members train up to hsbc.max_steps before the filter judges them (no patience cut-off): with the walker's
+# 23 features a member often needs the whole budget to meet the 0 % cut (bench/results/walker_patience0.md).
+learner_defaults: {hsbc: {patience: 0}}
