@@ -33,7 +33,12 @@ const char* integrator_name(int i) {
 }
 std::string name_of(const mjModel* m, int type, int id) {
   const char* n = mj_id2name(m, type, id);
-  return n ? n : "#" + std::to_string(id);
+  return n && *n ? n : "#" + std::to_string(id);
+}
+std::string fmt_number(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
 }
 }  // namespace
 
@@ -69,18 +74,27 @@ int main(int argc, char** argv) {
     const hsbc::Task task(spec);
     const mjModel* m = task.model();
     std::printf("task '%s' (%s)\n", spec.name.c_str(), file.c_str());
-    std::printf("model %s: nq %d, nv %d, nu %d, %d bodies, %d joints, %d sensors\n", spec.model_file.c_str(), m->nq, m->nv,
+    std::printf("model %s: nq %d, nv %d, nu %d, %d bodies (besides the world), %d joints, %d sensors\n", spec.model_file.c_str(), m->nq, m->nv,
                 m->nu, m->nbody - 1, m->njnt, m->nsensor);
     std::printf("timing: %.4g s x frame_skip %d = %.4g s a control step (%s%s); rollouts %d steps (train), %d (eval), "
                 "segments of %d\n",
                 m->opt.timestep, spec.frame_skip, m->opt.timestep * spec.frame_skip, integrator_name(m->opt.integrator),
                 (m->opt.disableflags & mjDSBL_CONTACT) ? ", contacts off" : "", spec.train_length, spec.eval_length,
                 spec.segment_length);
-    std::printf("actuators (the planner's actions, each in [-1, 1], mapped onto its ctrlrange):\n");
+    std::printf("actuators (the planner's actions, each in [-1, 1], mapped linearly onto its ctrlrange: 0 is its middle):\n");
     for (int a = 0; a < m->nu; ++a) {
       const bool limited = m->actuator_ctrllimited[a];
       const int target = m->actuator_trnid[2 * a];
-      std::string on = m->actuator_trntype[a] == mjTRN_JOINT ? "joint " + name_of(m, mjOBJ_JOINT, target) : "transmission";
+      std::string on;
+      switch (m->actuator_trntype[a]) {
+        case mjTRN_JOINT: on = "joint " + name_of(m, mjOBJ_JOINT, target); break;
+        case mjTRN_JOINTINPARENT: on = "joint " + name_of(m, mjOBJ_JOINT, target) + " (in parent)"; break;
+        case mjTRN_TENDON: on = "tendon " + name_of(m, mjOBJ_TENDON, target); break;
+        case mjTRN_SLIDERCRANK: on = "slider-crank " + name_of(m, mjOBJ_SITE, target); break;
+        case mjTRN_SITE: on = "site " + name_of(m, mjOBJ_SITE, target); break;
+        default: on = "transmission"; break;
+      }
+      if (m->actuator_dyntype[a] == mjDYN_MUSCLE) on += ", muscle";
       std::printf("  %2d %-20s %-22s ctrlrange [%g, %g]%s\n", a, name_of(m, mjOBJ_ACTUATOR, a).c_str(), on.c_str(),
                   limited ? m->actuator_ctrlrange[2 * a] : -1.0, limited ? m->actuator_ctrlrange[2 * a + 1] : 1.0,
                   limited ? "" : " (not limited in the model: [-1, 1] is used)");
@@ -109,6 +123,8 @@ int main(int argc, char** argv) {
         const auto vals = r->values(d.get(), u.data());
         for (size_t i = 0; i < vals.size(); ++i)
           std::printf("  %-24s = %-28s %.6g at the start\n", r->variables()[i].c_str(), r->quantities()[i].c_str(), vals[i]);
+        for (const auto& [name, value] : spec.true_reward_expression.constants)
+          std::printf("  %-24s = %-28s (a constant)\n", name.c_str(), fmt_number(value).c_str());
       } else {
         std::printf("ground-truth reward: registered C++ function '%s'\n", spec.true_reward.c_str());
       }
