@@ -1,9 +1,10 @@
 # The "bring your own robot" example (README; every key: docs/own_robot.md): a planar two-link arm,
 # models/reacher.xml, with its ground-truth reward declared here instead of written in C++. Delete the true_reward
-# block and the task still runs a session, answered by people (teacher: none); a synthetic teacher needs it.
+# block and the task still runs a ROS session answered by people (learn.launch teacher:=none); a synthetic teacher
+# needs it.
 name: reacher                             # in summaries and checkpoints
 model_file: ../../models/reacher.xml      # relative to this file, or absolute
-timestep: 0.01
+timestep: 0.01                            # s per mj_step, replacing the model's (leave it out to keep the model's)
 frame_skip: 2                             # a control step every 0.02 s
 start:
   qpos_noise: 0.1                         # the arm starts stretched along x, each joint +- 0.1 rad
