@@ -203,6 +203,7 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_ros_planner hsbc_ros)
   add_rostest(test/ros/two_planners.test DEPENDENCIES test_ros_session)
   add_rostest(test/ros/label_queries.test DEPENDENCIES preference_server)
+  add_rostest(test/ros/teacher_waits.test DEPENDENCIES preference_server synthetic_teacher)
   add_rostest(test/ros/query_markers.test DEPENDENCIES preference_server query_markers)
   add_rostest(test/ros/rviz_panel.test DEPENDENCIES preference_server clip_renderer query_markers hsbc_rviz)
   add_rostest(test/ros/human_session.test DEPENDENCIES learner planner preference_server synthetic_teacher clip_renderer

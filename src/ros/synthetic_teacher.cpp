@@ -1,6 +1,7 @@
 #include "hsbc_alignment/ros/synthetic_teacher.hpp"
 
 #include <hsbc_alignment/AnswerQuery.h>
+#include <hsbc_alignment/LearningStatus.h>
 
 #include <cstdlib>
 #include <sstream>
@@ -54,6 +55,14 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
     pnh.deleteParam("state");  // a stale state of an earlier launch on the same master
   }
   answer_client_ = nh.serviceClient<hsbc_alignment::AnswerQuery>(server + "/answer", /*persistent=*/true);
+  const std::string status = param_or<std::string>(pnh, "session_status", "");
+  if (!status.empty()) {
+    session_open_ = false;
+    status_sub_ = nh.subscribe<hsbc_alignment::LearningStatus>(
+        status, 1, [this](const hsbc_alignment::LearningStatus::ConstPtr& m) {
+          if (m->state != "failed") session_open_ = true;
+        });
+  }
   sub_ = nh.subscribe(server + "/pending_queries", 10, &SyntheticTeacher::on_pending, this);
   timer_ = nh.createTimer(ros::Duration(0.01), &SyntheticTeacher::on_timer, this);
   ROS_INFO("synthetic_teacher: %s (seed %d, delay %.2fs) answering %s", spec.c_str(), seed, delay_, server.c_str());
@@ -86,6 +95,10 @@ void SyntheticTeacher::save_state(const std::vector<std::pair<int64_t, hsbc::Ans
 void SyntheticTeacher::on_timer(const ros::TimerEvent&) {
   // answers whose call failed go first, in order; then the oldest group (the teacher's random stream then follows
   // the learner's order)
+  if (!session_open_) {  // the learner has not taken the session up (yet): its queries are not ours to answer
+    ROS_INFO_ONCE("synthetic_teacher: waiting for the learner to accept the session before answering");
+    return;
+  }
   std::deque<std::pair<int64_t, hsbc::Answer>> todo;
   todo.swap(retry_);
   if (todo.empty()) {

@@ -7,13 +7,17 @@
 //   params      ~teacher (spec, required, e.g. "flips:2" or "stoc:5+mistake:0.2"), ~seed (the session's seed,
 //               default 1), ~delay (s per group before answering, default 0), ~server (default "preference_server"),
 //               ~answerer (default "teacher:<spec>"), ~limit (answer only the first this many queries, then leave
-//               the rest to people: the paper's protocol of simulated labels first; default 0: no limit)
+//               the rest to people: the paper's protocol of simulated labels first; default 0: no limit),
+//               ~session_status (the learner's status topic, e.g. /learner/status: no answer is given before the
+//               learner has accepted the session there, so a learner that refuses, e.g. a resume with other
+//               settings, leaves a dataset's pending queries unanswered; default "": answer at once)
 // The teacher keeps its answer stream's state in the parameter ~state (the generator, the returns seen, the answers
 // of the batch it is giving) before it sends a batch's answers. Started again after a kill (HSBC_RESPAWN set, see
 // scripts/respawn_node.py), it takes the state back and sends the rest of that batch's answers as they were, so the
 // session's labels are those of an uninterrupted one; started otherwise, it clears a stale ~state.
 #include <ros/ros.h>
 
+#include <atomic>
 #include <deque>
 #include <map>
 #include <mutex>
@@ -38,7 +42,8 @@ class SyntheticTeacher {
   std::unique_ptr<hsbc::Teacher> teacher_;
   std::string answerer_;
   double delay_ = 0;
-  ros::Subscriber sub_;
+  ros::Subscriber sub_, status_sub_;
+  std::atomic<bool> session_open_{true};  // false until the learner's status says it runs the session
   ros::ServiceClient answer_client_;
   ros::Timer timer_;
   std::mutex mu_;
