@@ -20,6 +20,7 @@ import select
 import shutil
 import subprocess
 import sys
+import time
 
 import rospy
 from hsbc_alignment.msg import Answer, LearningStatus
@@ -56,6 +57,10 @@ class LineReader:
         line, self.buf = self.buf, b""
         return line.decode(errors="replace")
 
+    def unread(self, line):
+        """Puts a line poll() returned back in front of the input."""
+        self.buf = line.encode() + self.buf
+
 
 class Labeller:
     def __init__(self, args):
@@ -66,8 +71,8 @@ class Labeller:
         self.quit = False
         self.skipped = set()  # queries this person could not tell: not shown again
         self.ended = None  # "done" or "failed" once the session's status says so
-        if args.session_status:
-            rospy.Subscriber(args.session_status, LearningStatus, self.on_status)
+        self.status_sub = None
+        self.subscribe_status()
         self.clips = args.clips
         if self.clips is None and not args.no_clips:
             self.clips = rospy.get_param("/clip_renderer/clip_dir", None)
@@ -80,23 +85,57 @@ class Labeller:
             if not self.viewer:
                 say("label_queries: --open: no viewer found (xdg-open, eog, feh, display, ffplay)")
 
+    def subscribe_status(self):
+        """(Again) subscribes to the session's status: a master started anew (a session resumed under a new
+        roslaunch) does not know this process's earlier subscription."""
+        if not self.args.session_status:
+            return
+        if self.status_sub is not None:
+            self.status_sub.unregister()
+        self.status_sub = rospy.Subscriber(self.args.session_status, LearningStatus, self.on_status)
+
     def on_status(self, m):
         if m.state in ("done", "failed"):
             self.ended = m.state
 
+    def session_nodes_up(self):
+        """Whether the master knows the server or the learner (the node publishing the session's status)."""
+        try:
+            pubs, _, srvs = rospy.get_master().getSystemState()[2]
+        except Exception:  # no master: nothing of the session runs either
+            return False
+        names = [s[0] for s in srvs] + [t[0] for t in pubs]
+        return any(n.startswith(self.server + "/") for n in names) or self.args.session_status in names
+
     def call(self, name, srv_type, *req):
         """Calls a server service, waiting (and saying so once) while the server is away; None once the session
-        has ended."""
+        has ended, when q is typed while waiting, or when no node of the session has been there for --gone
+        seconds."""
         full = self.server + "/" + name
-        waiting = False
+        waiting, since = False, None
         while not rospy.is_shutdown() and not self.ended:
             try:
                 rospy.wait_for_service(full, timeout=1.0)
                 return rospy.ServiceProxy(full, srv_type)(*req)
             except (rospy.ROSException, rospy.ServiceException) as e:
                 if not waiting:
-                    say("label_queries: %s is not answering (%s); waiting for it" % (full, str(e).splitlines()[0]))
-                    waiting = True
+                    say("label_queries: %s is not answering (%s); waiting for it (q quits)" %
+                        (full, str(e).splitlines()[0]))
+                    waiting, since = True, time.monotonic()
+            line = self.input.poll(0.0)  # q quits; other input waits for its turn
+            if line is not None and line.strip().lower() == "q":
+                self.quit = True
+                return None
+            if line:
+                self.input.unread(line)
+            self.subscribe_status()  # a resumed session's new master: its latched status reaches us again
+            if self.session_nodes_up():
+                since = time.monotonic()
+            elif time.monotonic() - since > self.args.gone:
+                say("label_queries: neither %s nor the learner has been there for %g s: the session has ended" %
+                    (self.server, self.args.gone))
+                self.ended = "gone"
+                return None
         return None
 
     def clip_of(self, qid):
@@ -199,9 +238,14 @@ def main():
     ap.add_argument("--max", type=int, default=0, help="stop after this many answers (0: never)")
     ap.add_argument("--session-status", default="/learner/status",
                     help="the learner's status topic: the script ends when it says done or failed ('': never)")
+    ap.add_argument("--gone", type=float, default=30.0,
+                    help="while the server is away, end after this many seconds in which neither the server nor "
+                         "the learner is known to the master (the session ended unseen)")
     args = ap.parse_args(rospy.myargv()[1:])
     if not args.name.strip():
         ap.error("--name must not be empty (it is kept with every answer)")
+    if not args.gone > 0:
+        ap.error("--gone must be > 0 seconds")
     rospy.init_node("label_queries", anonymous=True, disable_signals=True)
     try:
         return Labeller(args).run()

@@ -68,6 +68,29 @@ class LabelQueries(unittest.TestCase):
         self.assertIn("3 pending, 0 answered by alice", out)
         self.assertIn("recorded: equal", out)
 
+    def run_script(self, args, stdin_text, timeout):
+        script = os.path.join(rospkg.RosPack().get_path(PKG), "scripts", "label_queries.py")
+        p = subprocess.Popen([sys.executable, script, "--name", "bob", "--no-clips"] + args, stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            out, _ = p.communicate(stdin_text, timeout=timeout)
+        finally:
+            if p.poll() is None:
+                p.kill()
+        return p.returncode, out
+
+    def test_while_the_server_is_away_q_quits_and_a_session_gone_for_good_ends_it(self):
+        # no server under this name, no learner: q quits at once; typed nothing, the script ends after --gone s
+        rc, out = self.run_script(["--server", "/nobody_here", "--session-status", "", "--gone", "60"], "q\n", 20)
+        self.assertEqual(rc, 0, out)
+        self.assertIn("waiting for it (q quits)", out)
+        self.assertNotIn("has ended", out)
+        t0 = time.monotonic()
+        p_out = self.run_script(["--server", "/nobody_here", "--session-status", "", "--gone", "2"], None, 30)
+        self.assertEqual(p_out[0], 0, p_out[1])
+        self.assertIn("the session has ended", p_out[1])
+        self.assertLess(time.monotonic() - t0, 25)
+
 
 if __name__ == "__main__":
     rospy.init_node("test_label_queries")
