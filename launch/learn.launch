@@ -7,6 +7,8 @@
      The launch ends by itself, exit status 0, when the session is done: every other node ends once the learner's
      status says done (or failed), then the learner ends. A node killed on the way is started again (respawn). -->
 <launch>
+  <!-- the nodes' log lines reach a pipe line by line (roslaunch ... | tee log), not when a buffer fills -->
+  <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
   <arg name="teacher" default="flips:2"/>

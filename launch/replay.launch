@@ -5,6 +5,8 @@
        roslaunch hsbc_alignment replay.launch dataset:=sessions/X/preferences.log method:=bt session_dir:=/tmp/r
        roslaunch hsbc_alignment replay.launch dataset:=/tmp/labels.bag -->
 <launch>
+  <!-- the nodes' log lines reach a pipe line by line (roslaunch ... | tee log), not when a buffer fills -->
+  <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>
   <arg name="dataset"/>
   <arg name="task" default="cartpole"/>
   <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>

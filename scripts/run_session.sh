@@ -41,8 +41,20 @@ source "$ROOT/.catkin_ws/devel/setup.bash"
 cd "$ROOT"
 
 master_online() { python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'; }
+# roslaunch ends with status 0 also when the learner refused the session (or it was stopped): the session's end is
+# its summary.json
+finished() {
+  [ "$1" != 0 ] && return "$1"
+  [ -f "$session_dir/summary.json" ] && return 0
+  echo "[run_session] the session did not finish (no $session_dir/summary.json): see the learner's message above" \
+       "(a session that was stopped goes on with the same arguments and resume:=true)" >&2
+  return 1
+}
 if master_online; then
-  exec roslaunch --screen hsbc_alignment "$launch_file" "${launch_args[@]}"
+  set +e
+  roslaunch --screen hsbc_alignment "$launch_file" "${launch_args[@]}"
+  finished $?
+  exit $?
 fi
 port=$(python3 -c 'import os, urllib.parse; print(urllib.parse.urlparse(os.environ.get("ROS_MASTER_URI", "http://localhost:11311")).port or 11311)')
 mkdir -p "$session_dir"
@@ -65,4 +77,5 @@ roslaunch --screen hsbc_alignment "$launch_file" "${launch_args[@]}"
 rc=$?
 kill -TERM "$keeper" 2>/dev/null
 wait "$keeper" 2>/dev/null
-exit "$rc"
+finished "$rc"
+exit $?

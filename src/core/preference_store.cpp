@@ -320,7 +320,10 @@ PreferenceStore::Result PreferenceStore::submit(const std::vector<Query>& querie
 
 PreferenceStore::Result PreferenceStore::answer(int64_t id, Answer a, const std::string& answerer, double now) {
   const std::string who = "query " + std::to_string(id);
-  if (answered_.count(id)) return {false, who + " is already answered"};
+  if (const auto it = answered_.find(id); it != answered_.end())
+    return {false, who + (it->second.answer == Answer::kSkip ? " was skipped (by " + it->second.answerer +
+                                                                   "): another query was asked in its place"
+                                                             : " is already answered (by " + it->second.answerer + ")")};
   if (expired_.count(id)) return {false, who + " expired before it was answered"};
   if (!pending_.count(id)) return {false, who + " is unknown"};
   if (answerer.empty()) return {false, "answerer must not be empty"};

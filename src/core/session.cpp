@@ -111,8 +111,9 @@ Session::Session(const SessionConfig& cfg) : cfg_(cfg), rng_(mix_seed(cfg.seed, 
   task_ = std::make_shared<Task>(cfg_.task);
   if (!task_->has_true_reward() && cfg_.teacher != "none")
     bad("task.true_reward", "missing: the teacher '" + cfg_.teacher + "' answers from the ground-truth reward and task '" +
-                                cfg_.task.name + "' declares none; add a true_reward to the task file, or let people "
-                                "answer in a ROS session (roslaunch hsbc_alignment learn.launch task:=<this task> teacher:=none)");
+                                cfg_.task.name + "' declares none; add a true_reward to the task file, or let only "
+                                "people answer in a ROS session: learn.launch teacher:=none, or learn_human.launch "
+                                "simulated_labels:=0 (clips of each query for them)");
   pool_ = std::make_shared<ThreadPool>(cfg_.threads);
   planner_ = std::make_unique<MppiPlanner>(task_, pool_);
   provider_ = std::make_shared<LocalRolloutProvider>(*planner_);
@@ -464,7 +465,7 @@ SessionSummary Session::finish() {
   }
   const EvalResult& e = last_eval_;
   s.learned_return = e.mean_return;
-  s.learned_std = e.std_return;
+  s.learned_std = truth ? e.std_return : std::numeric_limits<double>::quiet_NaN();  // null without a ground truth
   s.pearson = e.mean_pearson;
   s.ground_truth = truth;
   s.learned_reward_return = e.mean_learned_reward_return;

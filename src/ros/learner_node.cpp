@@ -84,8 +84,9 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       std::stringstream before;
       before << in.rdbuf();
       if (in && before.str() != settings.str())
-        throw std::invalid_argument("~resume: the settings differ from the session's (" + settings_path + "):\n" +
-                                    before.str() + "now:\n" + settings.str());
+        throw std::invalid_argument("~resume: the settings differ from the session's: start it again with the launch "
+                                    "arguments it was started with (task:=, teacher:=, args:=, ...) and resume:=true; "
+                                    "the session's (" + settings_path + "):\n" + before.str() + "now:\n" + settings.str());
     }
     hsbc::Session::make_output_dir(cfg_.output_dir);
     std::ofstream(settings_path) << settings.str();
@@ -247,8 +248,9 @@ void LearnerNode::resync_answers() {
   if (srv.request.query_ids.empty() || !get_answers_client_.call(srv)) return;  // no server now: the next wait asks again
   if (srv.response.answers.empty()) return;
   queue_answers(srv.response.answers);
-  ROS_INFO("learner: %zu answers taken from %s/get_answers (missed on %s/answers)", srv.response.answers.size(),
-           server_.c_str(), server_.c_str());
+  const size_t n = srv.response.answers.size();
+  ROS_INFO("learner: %zu answer%s taken from %s/get_answers (not received on %s/answers, e.g. while it connected)", n,
+           n == 1 ? "" : "s", server_.c_str(), server_.c_str());
 }
 
 void LearnerNode::collect_answers() {
@@ -371,7 +373,13 @@ int LearnerNode::run() {
         }
         collect_answers();
         if (session_->batch_complete()) break;
-        if (unsent.empty()) unsent = recorded_.give(*session_, session_->next_queries());
+        if (unsent.empty()) {
+          std::vector<hsbc::Query> next = session_->next_queries();
+          const size_t n = next.size();
+          unsent = recorded_.give(*session_, std::move(next));
+          std::lock_guard<std::mutex> lk(snap_mu_);  // those posted before a restart count as asked too
+          status_.asked += static_cast<int>(n - unsent.size());
+        }
         if (session_->batch_complete()) continue;
         if (!unsent.empty()) {
           if (submit(unsent, unsent.front().id)) {

@@ -331,8 +331,9 @@ TEST(ClosedLoop, ATaskWithoutARewardRunsAnsweredFromOutside) {
   EXPECT_EQ(s.last_evaluation().rollouts[0].length(), 30);
   std::ifstream js(out + "/summary.json");
   const std::string text((std::istreambuf_iterator<char>(js)), std::istreambuf_iterator<char>());
-  for (const char* k : {"\"oracle_return\": null", "\"pearson\": null", "\"learned_return\": null", "\"ground_truth\": false",
-                        "\"answerers\": [\"person\"]", "\"teacher\": \"none\""})
+  for (const char* k : {"\"oracle_return\": null", "\"pearson\": null", "\"learned_return\": null",
+                        "\"learned_return_std\": null", "\"ground_truth\": false", "\"answerers\": [\"person\"]",
+                        "\"teacher\": \"none\""})
     EXPECT_NE(text.find(k), std::string::npos) << k << " in\n" << text;
   std::ifstream rows(out + "/rounds.csv");
   std::string header, row;

@@ -100,13 +100,17 @@ TEST(PreferenceStore, BadAnswersAreRefusedWithAMessageAndRecordNothing) {
   PreferenceStore s(f.path);
   ASSERT_TRUE(s.submit({random_query(5, rng), random_query(6, rng)}, 0, 0.0, 10.0).ok);
   ASSERT_TRUE(s.answer(5, Answer::kFirst, "alice", 1).ok);
+  ASSERT_TRUE(s.submit({random_query(7, rng)}, 1, 1.0, 10.0).ok);
+  ASSERT_TRUE(s.answer(7, Answer::kSkip, "bob", 1).ok);
   const std::string before = f.text();
   struct Case {
     int64_t id;
     Answer a;
     std::string who, expect;
   };
-  for (const Case& c : {Case{99, Answer::kFirst, "alice", "unknown"}, Case{5, Answer::kSecond, "alice", "already answered"},
+  for (const Case& c : {Case{99, Answer::kFirst, "alice", "unknown"},
+                        Case{5, Answer::kSecond, "alice", "already answered (by alice)"},
+                        Case{7, Answer::kFirst, "alice", "query 7 was skipped (by bob)"},
                         Case{6, Answer::kFirst, "", "answerer"}, Case{6, static_cast<Answer>(7), "alice", "invalid"}}) {
     const auto r = s.answer(c.id, c.a, c.who, 2);
     EXPECT_FALSE(r.ok) << c.id;
@@ -147,7 +151,7 @@ TEST(PreferenceStore, BadAnswersAreRefusedWithAMessageAndRecordNothing) {
   ASSERT_TRUE(s.submit({random_query(6, rng)}, 2, 12, 0).ok) << "an expired query can be re-asked";
   EXPECT_TRUE(s.answer(6, Answer::kEqual, "alice", 13).ok);
   const DatasetContents c = read_dataset(f.path);
-  EXPECT_EQ(c.answers.size(), 2u);
+  EXPECT_EQ(c.answers.size(), 3u);  // 5, the skip of 7, 6
   EXPECT_EQ(c.expired.size(), 1u);
 }
 
