@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -121,9 +122,9 @@ void TaskSpec::validate() const {
       bad(field + ".clip", "only qvel and body_vel features are clipped, not '" + f.type + "'");
     if (!f.exclude.empty() && f.type != "qpos" && f.type != "qvel")
       bad(field + ".exclude", "only qpos and qvel features take exclude, not '" + f.type + "'");
-    for (size_t a = 0; a < f.names.size(); ++a)
-      if (std::find(f.names.begin(), f.names.begin() + static_cast<long>(a), f.names[a]) != f.names.begin() + static_cast<long>(a))
-        bad(field + ".names", "'" + f.names[a] + "' is listed twice");
+    std::set<std::string> seen;
+    for (const auto& n : f.names)
+      if (!seen.insert(n).second) bad(field + ".names", "'" + n + "' is listed twice");
     if ((f.type == "sincos" || f.type == "body_z" || f.type == "body_vel" || f.type == "body_upright") && f.names.empty())
       bad(field + ".names", "feature '" + f.type + "' needs at least one name");
   }
@@ -192,12 +193,10 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
     const char* n = mj_id2name(m, mjOBJ_JOINT, j);
     return n && *n ? std::string(n) : "joint#" + std::to_string(j);
   };
-  auto has_body = [&](const std::string& name) { return mj_name2id(m, mjOBJ_BODY, name.c_str()) >= 0; };
   if (!spec_.camera.camera.empty() && mj_name2id(m, mjOBJ_CAMERA, spec_.camera.camera.c_str()) < 0)
     bad("task.camera.camera", "no camera named '" + spec_.camera.camera + "' in " + spec_.model_file +
                                   " (leave it out for the free camera)");
-  if (!spec_.camera.track_body.empty() && !has_body(spec_.camera.track_body))
-    bad("task.camera.track_body", "no body named '" + spec_.camera.track_body + "' in " + spec_.model_file);
+  if (!spec_.camera.track_body.empty()) body_id(spec_.camera.track_body, "task.camera.track_body");
 
   for (size_t i = 0; i < spec_.features.size(); ++i) {
     const auto& f = spec_.features[i];

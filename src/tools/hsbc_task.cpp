@@ -35,11 +35,6 @@ std::string name_of(const mjModel* m, int type, int id) {
   const char* n = mj_id2name(m, type, id);
   return n && *n ? n : "#" + std::to_string(id);
 }
-std::string fmt_number(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -124,7 +119,7 @@ int main(int argc, char** argv) {
         for (size_t i = 0; i < vals.size(); ++i)
           std::printf("  %-24s = %-28s %.6g at the start\n", r->variables()[i].c_str(), r->quantities()[i].c_str(), vals[i]);
         for (const auto& [name, value] : spec.true_reward_expression.constants)
-          std::printf("  %-24s = %-28s (a constant)\n", name.c_str(), fmt_number(value).c_str());
+          std::printf("  %-24s = %-28.6g (a constant)\n", name.c_str(), value);
       } else {
         std::printf("ground-truth reward: registered C++ function '%s'\n", spec.true_reward.c_str());
       }
