@@ -23,15 +23,20 @@ struct Source {
   Source(std::string f) : file(std::move(f)) {}  // NOLINT: a plain file converts
   std::string file;  // relative model paths of a task start from its folder
   std::vector<std::pair<std::string, std::string>> given;  // dotted key -> "from the override 'k=v'"
-  // The key's origin: "in FILE", or what was given for it, for a key that is the given one, inside it or above it.
-  std::string where(const std::string& key) const {
+  // What was given for a key that is a given one, inside it or above it; nullptr for a key of the file.
+  const std::string* given_for(const std::string& key) const {
     auto within = [](const std::string& inner, const std::string& outer) {
       return inner.size() > outer.size() && inner.compare(0, outer.size(), outer) == 0 &&
              (inner[outer.size()] == '.' || inner[outer.size()] == '[');
     };
     for (const auto& [k, w] : given)
-      if (key == k || within(key, k) || within(k, key)) return w;
-    return "in " + file;
+      if (key == k || within(key, k) || within(k, key)) return &w;
+    return nullptr;
+  }
+  // The key's origin: "in FILE", or what was given for it.
+  std::string where(const std::string& key) const {
+    const std::string* g = given_for(key);
+    return g ? *g : "in " + file;
   }
   // An error of a validate() ("key: what") with the origin of its key added.
   [[noreturn]] void rethrow(const std::invalid_argument& e) const {
@@ -372,8 +377,8 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
   try {
     c.validate();
   } catch (const std::invalid_argument& e) {  // a value given by an override is named as such
-    const std::string msg = e.what(), key = msg.substr(0, msg.find(':'));
-    if (file.where(key) == "in " + file.file) throw;
+    const std::string msg = e.what();
+    if (!file.given_for(msg.substr(0, msg.find(':')))) throw;  // a default or a file's value: as it was
     file.rethrow(e);
   }
   return c;
