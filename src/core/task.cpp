@@ -14,9 +14,9 @@ namespace hsbc {
 
 namespace {
 
-enum Kind { kQpos, kQvel, kSinCos, kCtrl, kBodyZ, kBodyVel, kBodyUpright };
+enum Kind { kQpos, kQvel, kSinCos, kCtrl, kBodyZ, kBodyVel, kBodyUpright, kSensor };
 
-const char* kFeatureVocabulary = "qpos, qvel, sincos, ctrl, body_z, body_vel, body_upright";
+const char* kFeatureVocabulary = "qpos, qvel, sincos, ctrl, body_z, body_vel, body_upright, sensor";
 
 [[noreturn]] void bad(const std::string& field, const std::string& what) {
   throw std::invalid_argument(field + ": " + what);
@@ -46,8 +46,10 @@ int joint_dof_width(int type) {
   }
 }
 
-// "name" or "name[a:b]" (either bound may be omitted) -> name and coordinate range within [0, width).
-void parse_slice(const std::string& item, const std::string& field, std::string& name, int& a, int& b, int width_of_name) {
+// "name", "name[k]" or "name[a:b]" (either bound may be omitted) -> name and the range [a, b) within [0, width);
+// `whose` and `unit` name them in errors ("joint" and "coordinate", "sensor" and "value").
+void parse_slice(const std::string& item, const std::string& field, std::string& name, int& a, int& b, int width_of_name,
+                 const std::string& whose = "joint", const std::string& unit = "coordinate") {
   const auto open = item.find('[');
   name = item.substr(0, open);
   a = 0;
@@ -56,7 +58,7 @@ void parse_slice(const std::string& item, const std::string& field, std::string&
   const auto close = item.find(']', open);
   const auto colon = item.find(':', open);
   if (close == std::string::npos || close != item.size() - 1)
-    bad(field, "malformed coordinate slice '" + item + "' (expected name[a:b])");
+    bad(field, "malformed " + unit + " slice '" + item + "' (expected name[a:b])");
   try {
     if (colon == std::string::npos || colon > close) {
       a = std::stoi(item.substr(open + 1, close - open - 1));
@@ -67,11 +69,11 @@ void parse_slice(const std::string& item, const std::string& field, std::string&
       if (!sb.empty()) b = std::stoi(sb);
     }
   } catch (const std::exception&) {
-    bad(field, "malformed coordinate slice '" + item + "'");
+    bad(field, "malformed " + unit + " slice '" + item + "'");
   }
   if (a < 0 || b > width_of_name || a >= b)
-    bad(field, "coordinate slice '" + item + "' out of range (the joint has " + std::to_string(width_of_name) +
-                   (width_of_name == 1 ? " coordinate: [0:1])" : " coordinates: [0:" + std::to_string(width_of_name) + "])"));
+    bad(field, unit + " slice '" + item + "' out of range (the " + whose + " has " + std::to_string(width_of_name) + " " +
+                   unit + (width_of_name == 1 ? ": [0:1])" : "s: [0:" + std::to_string(width_of_name) + "])"));
 }
 
 }  // namespace
@@ -115,11 +117,11 @@ void TaskSpec::validate() const {
     const auto& f = features[i];
     const std::string field = "task.features[" + std::to_string(i) + "]";
     if (f.type != "qpos" && f.type != "qvel" && f.type != "sincos" && f.type != "ctrl" && f.type != "body_z" &&
-        f.type != "body_vel" && f.type != "body_upright")
+        f.type != "body_vel" && f.type != "body_upright" && f.type != "sensor")
       bad(field + ".type", "unknown feature '" + f.type + "' (known: " + kFeatureVocabulary + ")");
     if (!(f.clip >= 0.0) || !std::isfinite(f.clip)) bad(field + ".clip", "must be finite and >= 0 (0 = no clipping)");
-    if (f.clip > 0 && f.type != "qvel" && f.type != "body_vel")
-      bad(field + ".clip", "only qvel and body_vel features are clipped, not '" + f.type + "'");
+    if (f.clip > 0 && f.type != "qvel" && f.type != "body_vel" && f.type != "sensor")
+      bad(field + ".clip", "only qvel, body_vel and sensor features are clipped, not '" + f.type + "'");
     if (!f.exclude.empty() && f.type != "qpos" && f.type != "qvel")
       bad(field + ".exclude", "only qpos and qvel features take exclude, not '" + f.type + "'");
     std::set<std::string> seen;
@@ -249,6 +251,35 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
         const char* n = mj_id2name(m, mjOBJ_ACTUATOR, a);
         feature_names_.push_back(std::string("ctrl:") + (n ? n : std::to_string(a)));
       }
+    } else if (f.type == "sensor") {
+      c.kind = kSensor;
+      // (sensor, slice) per item: the named ones, or every sensor of the model
+      std::vector<std::pair<int, std::string>> items;
+      for (const auto& item : f.names) {
+        const std::string nm = item.substr(0, item.find('['));
+        const int s = mj_name2id(m, mjOBJ_SENSOR, nm.c_str());
+        if (s < 0) bad(field, "no sensor named '" + nm + "' in " + spec_.model_file);
+        items.emplace_back(s, item);
+      }
+      if (f.names.empty())
+        for (int s = 0; s < m->nsensor; ++s) items.emplace_back(s, "");
+      for (const auto& [s, item] : items) {
+        const char* n = mj_id2name(m, mjOBJ_SENSOR, s);
+        const std::string name = n && *n ? std::string(n) : "sensor#" + std::to_string(s);
+        // features are taken after mj_step1: position- and velocity-stage sensors are fresh there, the others are not
+        if (m->sensor_needstage[s] == mjSTAGE_ACC)
+          bad(field, "sensor '" + name + "' is computed at the acceleration stage (touch, force, torque, "
+                     "accelerometer, ...), after the features are taken: use position- or velocity-stage sensors" +
+                     (f.names.empty() ? std::string(" and list them in names") : std::string()));
+        const int width = m->sensor_dim[s];
+        std::string nm;
+        int a0 = 0, b0 = width;
+        if (!item.empty()) parse_slice(item, field, nm, a0, b0, width, "sensor", "value");
+        for (int k = a0; k < b0; ++k) {
+          c.idx.push_back(m->sensor_adr[s] + k);
+          feature_names_.push_back("sensor:" + name + (width > 1 ? "[" + std::to_string(k) + "]" : ""));
+        }
+      }
     } else {
       c.kind = f.type == "body_z" ? kBodyZ : f.type == "body_vel" ? kBodyVel : kBodyUpright;
       for (const auto& n : f.names) {
@@ -316,17 +347,20 @@ void Task::reset(mjData* d, Rng& rng) const {
 
 void Task::features(const mjData* d, const double* u, float* out) const {
   int o = 0;
+  auto copy_clipped = [&](const mjtNum* src, const Feature& c) {
+    for (int a : c.idx) {
+      double v = src[a];
+      if (c.clip > 0) v = std::clamp(v, -c.clip, c.clip);
+      out[o++] = static_cast<float>(v);
+    }
+  };
   for (const auto& c : compiled_) {
     switch (c.kind) {
       case kQpos:
         for (int a : c.idx) out[o++] = static_cast<float>(d->qpos[a]);
         break;
       case kQvel:
-        for (int a : c.idx) {
-          double v = d->qvel[a];
-          if (c.clip > 0) v = std::clamp(v, -c.clip, c.clip);
-          out[o++] = static_cast<float>(v);
-        }
+        copy_clipped(d->qvel, c);
         break;
       case kSinCos:
         for (int a : c.idx) {
@@ -353,6 +387,9 @@ void Task::features(const mjData* d, const double* u, float* out) const {
         break;
       case kBodyUpright:
         for (int b : c.idx) out[o++] = static_cast<float>(d->xmat[9 * b + 8]);
+        break;
+      case kSensor:
+        copy_clipped(d->sensordata, c);
         break;
     }
   }

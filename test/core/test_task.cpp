@@ -1,6 +1,7 @@
 // Tasks: features and ground-truth rewards on known states, action mapping, bad models and feature specs.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -235,7 +236,7 @@ TEST(Task, OwnModelsAreReadAsTheyAreAndMisfitsNamed) {
            {[](TaskSpec& t) { t.start_qpos = {{"hinge", {1.5}}}; }, "task.start.qpos.hinge",
             "1.5 is outside its range [-1, 1] (radians"},
            {[](TaskSpec& t) { t.start_qpos = {{"hinge", {0.1, 0.2}}}; }, "task.start.qpos.hinge", "takes 1 value"},
-           {[](TaskSpec& t) { t.features[2].clip = 3; }, "task.features[2].clip", "only qvel and body_vel"},
+           {[](TaskSpec& t) { t.features[2].clip = 3; }, "task.features[2].clip", "only qvel, body_vel and sensor"},
            {[](TaskSpec& t) { t.features[2].exclude = {"hinge"}; }, "task.features[2].exclude", "only qpos and qvel"},
            {[](TaskSpec& t) { t.features[0].names = {"hinge", "hinge"}; }, "task.features[0].names",
             "'hinge' is listed twice"},
@@ -249,6 +250,52 @@ TEST(Task, OwnModelsAreReadAsTheyAreAndMisfitsNamed) {
   }
   s.start_qpos = {{"hinge", {0.9}}};  // inside the range
   EXPECT_NO_THROW(Task{s});
+}
+
+// A model's own sensors as features: taken where the rest are (after mj_step1), relative frames kept, slices and
+// clipping as for joints, acceleration-stage sensors refused since they are not computed yet there.
+TEST(Task, SensorFeaturesReadTheModelsSensors) {
+  TaskSpec s;
+  s.name = "sensors";
+  s.model_file = write_tmp("sensors.xml", R"(<mujoco><option timestep="0.01"/><worldbody>
+      <site name="goal" pos="0.3 0 0.5"/>
+      <body name="arm" pos="0 0 0.5"><joint name="hinge" type="hinge" axis="0 1 0" damping="0.1"/>
+        <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/><site name="tip" pos="0.4 0 0"/></body></worldbody>
+      <actuator><motor name="m" joint="hinge" gear="2" ctrlrange="-1 1" ctrllimited="true"/></actuator>
+      <sensor><framepos name="tip_to_goal" objtype="site" objname="tip" reftype="site" refname="goal"/>
+        <jointvel name="w" joint="hinge"/><touch name="contact" site="tip"/></sensor></mujoco>)");
+  s.features = {FeatureSpec{"sensor", {"tip_to_goal[0"}, {}, 0}};
+  std::string msg = hsbc_test::refusal(s);
+  EXPECT_EQ(msg.rfind("task.features[0].names: malformed value slice 'tip_to_goal[0'", 0), 0u) << msg;
+  s.features = {FeatureSpec{"sensor", {"tip_to_goal[1:4]"}, {}, 0}};
+  msg = hsbc_test::refusal(s);
+  EXPECT_NE(msg.find("out of range (the sensor has 3 values: [0:3])"), std::string::npos) << msg;
+  s.features = {FeatureSpec{"sensor", {}, {}, 0}};  // every sensor: the touch sensor is refused
+  msg = hsbc_test::refusal(s);
+  EXPECT_NE(msg.find("sensor 'contact' is computed at the acceleration stage"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("list them in names"), std::string::npos) << msg;
+  s.features = {FeatureSpec{"sensor", {"nope"}, {}, 0}};
+  msg = hsbc_test::refusal(s);
+  EXPECT_NE(msg.find("no sensor named 'nope'"), std::string::npos) << msg;
+
+  s.features = {FeatureSpec{"sensor", {"tip_to_goal[0]", "tip_to_goal[2]"}, {}, 0}, FeatureSpec{"sensor", {"w"}, {}, 0.5}};
+  const Task t(s);
+  ASSERT_EQ(t.feature_names(), (std::vector<std::string>{"sensor:tip_to_goal[0]", "sensor:tip_to_goal[2]", "sensor:w"}));
+  auto d = t.make_data();
+  Rng rng(3);
+  t.reset(d.get(), rng);
+  const double u = 1.0;
+  float f[3];
+  double r;
+  for (int i = 0; i < 30; ++i) t.step(d.get(), &u, nullptr, &r);
+  // a step's features are those of the state it starts from: d's state now, here by hand (rotation about y by th
+  // takes the arm's x axis to (cos th, 0, -sin th); the goal's frame is the world's, 0.3 m along x from the hinge)
+  const double th = d->qpos[0], w = d->qvel[0];
+  t.step(d.get(), &u, f, &r);
+  EXPECT_NEAR(f[0], 0.4 * std::cos(th) - 0.3, 1e-5);
+  EXPECT_NEAR(f[1], -0.4 * std::sin(th), 1e-5);
+  EXPECT_GT(std::abs(w), 0.5);  // the clip acts
+  EXPECT_FLOAT_EQ(f[2], static_cast<float>(std::clamp(w, -0.5, 0.5)));
 }
 
 TEST(Task, UserRewardsRegisterByName) {

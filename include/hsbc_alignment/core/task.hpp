@@ -22,6 +22,8 @@ namespace hsbc {
 ///   body_z    world height of the bodies in `names`
 ///   body_vel  world linear velocity (x, y, z) of the bodies' centres of mass, clipped when clip > 0
 ///   body_upright  z-z entry of the bodies' rotation matrices (1 when upright)
+///   sensor    the values of the model's sensors in `names` (all sensors when empty; "sensor[a:b]" picks values),
+///             clipped when clip > 0; position- and velocity-stage sensors only (features are taken after mj_step1)
 struct FeatureSpec {
   std::string type;
   std::vector<std::string> names;
@@ -162,7 +164,7 @@ class Task {
  private:
   struct Feature {
     int kind;
-    std::vector<int> idx;  // qpos/qvel addresses, body ids, actuator ids
+    std::vector<int> idx;  // qpos/qvel addresses, body ids, actuator ids, sensordata addresses
     double clip;
   };
   TaskSpec spec_;
