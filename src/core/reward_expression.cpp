@@ -13,9 +13,9 @@ namespace hsbc {
 
 namespace {
 
-enum Kind { kQpos, kQvel, kCtrl, kSensor, kXpos, kCom, kVel, kAngVel, kXmat, kSite, kGeom };
+enum Kind { kQpos, kQvel, kCtrl, kAct, kSensor, kXpos, kCom, kVel, kAngVel, kXmat, kSite, kGeom };
 
-const char* kKinds = "qpos, qvel, ctrl, sensor, xpos, com, vel, angvel, xmat, site, geom";
+const char* kKinds = "qpos, qvel, ctrl, act, sensor, xpos, com, vel, angvel, xmat, site, geom";
 const char* kNameChars = "0123456789_abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ.";
 
 double clip3(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
@@ -95,6 +95,11 @@ std::string parser_message(const mu::Parser::exception_type& e, const mu::Parser
 int axis_of(const std::string& a) { return a == "x" ? 0 : a == "y" ? 1 : a == "z" ? 2 : -1; }
 
 }  // namespace
+
+int activation_index(const mjModel* m, int a) {
+  if (a < 0 || a >= m->nu || m->actuator_dyntype[a] == mjDYN_NONE) return -1;
+  return a - (m->nu - m->na);
+}
 
 struct RewardExpression::Evaluator {
   mu::Parser parser;
@@ -210,6 +215,14 @@ RewardExpression::Quantity RewardExpression::resolve(const std::string& path, co
     if (q.id < 0) fail("no actuator named '" + rest + "' in the model");
     return q;
   }
+  if (kind == "act") {
+    q.kind = kAct;
+    const int a = mj_name2id(m, mjOBJ_ACTUATOR, rest.c_str());
+    if (a < 0) fail("no actuator named '" + rest + "' in the model");
+    q.id = activation_index(m, a);
+    if (q.id < 0) fail("actuator '" + rest + "' has no activation state (a muscle, or dyntype integrator or filter, has one)");
+    return q;
+  }
   if (kind == "sensor") {
     q.kind = kSensor;
     int s = mj_name2id(m, mjOBJ_SENSOR, rest.c_str());
@@ -261,6 +274,7 @@ void RewardExpression::gather(const mjData* d, const double* u, double* slots) c
       case kQpos: v = d->qpos[q.id]; break;
       case kQvel: v = d->qvel[q.id]; break;
       case kCtrl: v = u[q.id]; break;
+      case kAct: v = d->act[q.id]; break;
       case kSensor: v = d->sensordata[q.id]; break;
       case kXpos: v = d->xpos[3 * q.id + q.index]; break;
       case kCom: v = d->xipos[3 * q.id + q.index]; break;

@@ -7,6 +7,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "hsbc_alignment/core/learner.hpp"
 
@@ -14,9 +15,10 @@ namespace hsbc {
 
 namespace {
 
-enum Kind { kQpos, kQvel, kSinCos, kCtrl, kBodyZ, kBodyVel, kBodyUpright, kSensor };
+enum Kind { kQpos, kQvel, kSinCos, kCtrl, kAct, kBodyZ, kBodyVel, kBodyUpright, kSensor };
 
-const char* kFeatureVocabulary = "qpos, qvel, sincos, ctrl, body_z, body_vel, body_upright, sensor";
+const std::vector<std::string> kFeatureTypes = {"qpos",   "qvel",     "sincos",       "ctrl",  "act",
+                                                "body_z", "body_vel", "body_upright", "sensor"};
 
 [[noreturn]] void bad(const std::string& field, const std::string& what) {
   throw std::invalid_argument(field + ": " + what);
@@ -116,9 +118,11 @@ void TaskSpec::validate() const {
   for (size_t i = 0; i < features.size(); ++i) {
     const auto& f = features[i];
     const std::string field = "task.features[" + std::to_string(i) + "]";
-    if (f.type != "qpos" && f.type != "qvel" && f.type != "sincos" && f.type != "ctrl" && f.type != "body_z" &&
-        f.type != "body_vel" && f.type != "body_upright" && f.type != "sensor")
-      bad(field + ".type", "unknown feature '" + f.type + "' (known: " + kFeatureVocabulary + ")");
+    if (std::find(kFeatureTypes.begin(), kFeatureTypes.end(), f.type) == kFeatureTypes.end()) {
+      std::string known;
+      for (const auto& t : kFeatureTypes) known += (known.empty() ? "" : ", ") + t;
+      bad(field + ".type", "unknown feature '" + f.type + "' (known: " + known + ")");
+    }
     if (!(f.clip >= 0.0) || !std::isfinite(f.clip)) bad(field + ".clip", "must be finite and >= 0 (0 = no clipping)");
     if (f.clip > 0 && f.type != "qvel" && f.type != "body_vel" && f.type != "sensor")
       bad(field + ".clip", "only qvel, body_vel and sensor features are clipped, not '" + f.type + "'");
@@ -251,6 +255,24 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
         const char* n = mj_id2name(m, mjOBJ_ACTUATOR, a);
         feature_names_.push_back(std::string("ctrl:") + (n ? n : std::to_string(a)));
       }
+    } else if (f.type == "act") {
+      c.kind = kAct;
+      std::vector<int> actuators;
+      for (const auto& n : f.names) {
+        const int a = mj_name2id(m, mjOBJ_ACTUATOR, n.c_str());
+        if (a < 0) bad(field, "no actuator named '" + n + "' in " + spec_.model_file);
+        if (activation_index(m, a) < 0)
+          bad(field, "actuator '" + n + "' has no activation state (a muscle, or dyntype integrator or filter, has one)");
+        actuators.push_back(a);
+      }
+      if (f.names.empty())
+        for (int a = 0; a < m->nu; ++a)
+          if (activation_index(m, a) >= 0) actuators.push_back(a);
+      for (int a : actuators) {
+        c.idx.push_back(activation_index(m, a));
+        const char* n = mj_id2name(m, mjOBJ_ACTUATOR, a);
+        feature_names_.push_back(std::string("act:") + (n && *n ? n : std::to_string(a)));
+      }
     } else if (f.type == "sensor") {
       c.kind = kSensor;
       // (sensor, slice) per item: the named ones, or every sensor of the model
@@ -370,6 +392,9 @@ void Task::features(const mjData* d, const double* u, float* out) const {
         break;
       case kCtrl:
         for (int a : c.idx) out[o++] = static_cast<float>(u[a]);
+        break;
+      case kAct:
+        for (int a : c.idx) out[o++] = static_cast<float>(d->act[a]);
         break;
       case kBodyZ:
         for (int b : c.idx) out[o++] = static_cast<float>(d->xipos[3 * b + 2]);

@@ -298,6 +298,44 @@ TEST(Task, SensorFeaturesReadTheModelsSensors) {
   EXPECT_FLOAT_EQ(f[2], static_cast<float>(std::clamp(w, -0.5, 0.5)));
 }
 
+// Actuators with an activation state (muscles, dyntype filter or integrator): their activations as features and
+// in a declared reward; a stateless actuator named for one is refused.
+TEST(Task, ActivationsAsFeaturesAndInDeclaredRewards) {
+  TaskSpec s;
+  s.name = "activations";
+  s.model_file = write_tmp("activations.xml", R"(<mujoco><option timestep="0.01"/><worldbody>
+      <body><joint name="hinge" type="hinge" axis="0 1 0" damping="1"/><geom size="0.1"/></body></worldbody>
+      <actuator><motor name="plain" joint="hinge" ctrlrange="-1 1" ctrllimited="true"/>
+        <general name="filt" joint="hinge" dyntype="filter" dynprm="0.1" ctrlrange="-1 1" ctrllimited="true"/>
+        <general name="integ" joint="hinge" dyntype="integrator" ctrlrange="0 1" ctrllimited="true"/></actuator></mujoco>)");
+  s.features = {FeatureSpec{"act", {"plain"}, {}, 0}};
+  std::string msg = hsbc_test::refusal(s);
+  EXPECT_EQ(msg.rfind("task.features[0].names: actuator 'plain' has no activation state", 0), 0u) << msg;
+  s.features = {FeatureSpec{"act", {}, {}, 0}};
+  s.true_reward_expression.expression = "act.plain";
+  msg = hsbc_test::refusal(s);
+  EXPECT_NE(msg.find("'act.plain': actuator 'plain' has no activation state"), std::string::npos) << msg;
+
+  s.true_reward_expression.expression = "act.filt + 10 * act.integ";
+  const Task t(s);
+  ASSERT_EQ(t.feature_names(), (std::vector<std::string>{"act:filt", "act:integ"}));
+  auto d = t.make_data();
+  Rng rng(1);
+  t.reset(d.get(), rng);
+  const double u[3] = {0.0, 1.0, 1.0};  // filt's control 1, integ's 1 (its range's top)
+  float f[2];
+  double r = 0;
+  for (int i = 0; i < 20; ++i) {
+    const double filt = d->act[0], integ = d->act[1];  // a step's features and reward: those of its start
+    t.step(d.get(), u, f, &r);
+    EXPECT_FLOAT_EQ(f[0], static_cast<float>(filt));
+    EXPECT_FLOAT_EQ(f[1], static_cast<float>(integ));
+    EXPECT_DOUBLE_EQ(r, filt + 10 * integ);
+  }
+  EXPECT_GT(d->act[0], 0.5);   // the filter follows its control 1 with time constant 0.1 s: 1 - exp(-2) after 0.2 s
+  EXPECT_NEAR(d->act[1], 0.2, 1e-9);  // the integrator sums 1 for 0.2 s
+}
+
 TEST(Task, UserRewardsRegisterByName) {
   RewardRegistry::instance().add("test_slider_position", [](const mjModel*) {
     return [](const mjData* d, const double*) { return d->qpos[0]; };

@@ -10,6 +10,7 @@
 // Quantities (J a joint, B a body, S a site or sensor, G a geom, A an actuator; x|y|z a world axis):
 //   qpos.J  qvel.J        joint position / velocity (a ball or free joint: qpos.J.0 .. qpos.J.6, qvel.J.0 .. qvel.J.5)
 //   ctrl.A                the normalised action in [-1, 1] of actuator A
+//   act.A                 the activation of actuator A (a muscle's, or one with dyntype integrator or filter)
 //   sensor.S              a sensor's value (sensor.S.0, sensor.S.1, ... for a sensor of several values); sensors of
 //                         the position and velocity stages only (acceleration-stage ones are computed after the
 //                         reward is taken)
@@ -31,6 +32,10 @@
 #include <vector>
 
 namespace hsbc {
+
+/// Where actuator `a`'s activation is in mjData::act, or -1 when it has none (dyntype none). MuJoCo 2.2 keeps the
+/// activations of the last na actuators (its compiler refuses a stateful actuator before a stateless one).
+int activation_index(const mjModel* m, int a);
 
 struct RewardExpressionSpec {
   std::string expression;

@@ -19,6 +19,8 @@ namespace hsbc {
 ///   qvel      joint velocities of `names` (as qpos), clipped to +-clip when clip > 0
 ///   sincos    sin and cos of the hinge joints in `names`
 ///   ctrl      the applied controls (all actuators when `names` is empty)
+///   act       the activations of the actuators in `names` that have one (muscles, dyntype integrator or filter; all
+///             of those when empty)
 ///   body_z    world height of the bodies in `names`
 ///   body_vel  world linear velocity (x, y, z) of the bodies' centres of mass, clipped when clip > 0
 ///   body_upright  z-z entry of the bodies' rotation matrices (1 when upright)
