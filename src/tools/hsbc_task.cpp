@@ -89,7 +89,13 @@ int main(int argc, char** argv) {
         case mjTRN_SITE: on = "site " + name_of(m, mjOBJ_SITE, target); break;
         default: on = "transmission"; break;
       }
-      if (m->actuator_dyntype[a] == mjDYN_MUSCLE) on += ", muscle";
+      switch (m->actuator_dyntype[a]) {  // those with an activation state (act.A, the `act` features)
+        case mjDYN_MUSCLE: on += ", muscle"; break;
+        case mjDYN_FILTER: on += ", filter"; break;
+        case mjDYN_INTEGRATOR: on += ", integrator"; break;
+        case mjDYN_USER: on += ", user dynamics"; break;
+        default: break;
+      }
       std::printf("  %2d %-20s %-22s ctrlrange [%g, %g]%s\n", a, name_of(m, mjOBJ_ACTUATOR, a).c_str(), on.c_str(),
                   limited ? m->actuator_ctrlrange[2 * a] : -1.0, limited ? m->actuator_ctrlrange[2 * a + 1] : 1.0,
                   limited ? "" : " (not limited in the model: [-1, 1] is used)");

@@ -35,7 +35,7 @@ TEST(BringYourOwnRobot, CheckPrintsWhatASessionWillSee) {
   const RunResult r = run_command(kTask + " check reacher");
   ASSERT_EQ(r.status, 0) << r.output;
   for (const char* want : {"task 'reacher'", "nq 2, nv 2, nu 2", "0.02 s a control step", "shoulder_motor", "elbow_motor",
-                           "features (the learned reward's input, 8)", "sin:shoulder", "ctrl:elbow_motor",
+                           "joint shoulder", "features (the learned reward's input, 8)", "sin:shoulder", "ctrl:elbow_motor",
                            "ground-truth reward: declared", "site.fingertip.x", "reward at the start state",
                            "200 control steps, stable", "ok: task 'reacher' is ready"})
     EXPECT_NE(r.output.find(want), std::string::npos) << want << " in\n" << r.output;
@@ -52,6 +52,21 @@ TEST(BringYourOwnRobot, CheckPrintsWhatASessionWillSee) {
   EXPECT_NE(n.output.find("ground-truth reward: none"), std::string::npos) << n.output;
   EXPECT_NE(n.output.find("answered by people"), std::string::npos) << n.output;
   std::remove(no_reward.c_str());
+}
+
+// A model from elsewhere as it comes (Debian's muscle arm, libmujoco-samples): each actuator's tendon and muscle
+// named, the muscles' activations as features, a task without a reward.
+TEST(BringYourOwnRobot, CheckShowsAMuscleModelsTendonsAndActivations) {
+  const std::string path = ::testing::TempDir() + "/arm26.yaml";
+  std::ofstream(path) << "name: arm26\nmodel_file: /usr/share/mujoco/model/tendon_arm/arm26.xml\n"
+                         "features:\n  - {type: qpos}\n  - {type: act}\n";
+  const RunResult r = run_command(kTask + " check " + path);
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* want : {"0.005 s a control step", "tendon SF, muscle", "tendon BE, muscle",
+                           "features (the learned reward's input, 8)", "qpos:shoulder, qpos:elbow, act:SF", "act:BE",
+                           "ground-truth reward: none"})
+    EXPECT_NE(r.output.find(want), std::string::npos) << want << " in\n" << r.output;
+  std::remove(path.c_str());
 }
 
 TEST(BringYourOwnRobot, ABrokenTaskFileIsRefusedWithTheReason) {
