@@ -166,7 +166,7 @@ class Task {
  private:
   struct Feature {
     int kind;
-    std::vector<int> idx;  // qpos/qvel addresses, body ids, actuator ids, sensordata addresses
+    std::vector<int> idx;  // qpos/qvel addresses, body ids, actuator ids, act and sensordata addresses
     double clip;
   };
   TaskSpec spec_;
