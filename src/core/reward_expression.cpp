@@ -101,6 +101,10 @@ int activation_index(const mjModel* m, int a) {
   return a - (m->nu - m->na);
 }
 
+std::string no_activation_state(const std::string& actuator) {
+  return "actuator '" + actuator + "' has no activation state (a muscle, or dyntype integrator or filter, has one)";
+}
+
 struct RewardExpression::Evaluator {
   mu::Parser parser;
   std::vector<double> slots;
@@ -220,7 +224,7 @@ RewardExpression::Quantity RewardExpression::resolve(const std::string& path, co
     const int a = mj_name2id(m, mjOBJ_ACTUATOR, rest.c_str());
     if (a < 0) fail("no actuator named '" + rest + "' in the model");
     q.id = activation_index(m, a);
-    if (q.id < 0) fail("actuator '" + rest + "' has no activation state (a muscle, or dyntype integrator or filter, has one)");
+    if (q.id < 0) fail(no_activation_state(rest));
     return q;
   }
   if (kind == "sensor") {

@@ -261,8 +261,7 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
       for (const auto& n : f.names) {
         const int a = mj_name2id(m, mjOBJ_ACTUATOR, n.c_str());
         if (a < 0) bad(field, "no actuator named '" + n + "' in " + spec_.model_file);
-        if (activation_index(m, a) < 0)
-          bad(field, "actuator '" + n + "' has no activation state (a muscle, or dyntype integrator or filter, has one)");
+        if (activation_index(m, a) < 0) bad(field, no_activation_state(n));
         actuators.push_back(a);
       }
       if (f.names.empty())

@@ -36,6 +36,8 @@ namespace hsbc {
 /// Where actuator `a`'s activation is in mjData::act, or -1 when it has none (dyntype none). MuJoCo 2.2 keeps the
 /// activations of the last na actuators (its compiler refuses a stateful actuator before a stateless one).
 int activation_index(const mjModel* m, int a);
+/// The refusal of an actuator without one, as the task's features and declared rewards give it.
+std::string no_activation_state(const std::string& actuator);
 
 struct RewardExpressionSpec {
   std::string expression;
