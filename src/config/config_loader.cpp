@@ -4,6 +4,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <utility>
@@ -87,6 +88,13 @@ class Reader {
     } catch (const YAML::Exception&) {
       bad(file_, full(key), "has the wrong type ('" + YAML::Dump(v) + "')");
     }
+  }
+  template <class T>
+  void get(const std::string& key, std::optional<T>& out) {  // left unset when the key is absent or null
+    const YAML::Node v = n_ ? n_[key] : YAML::Node();
+    T value{};
+    get(key, value);
+    if (v && !v.IsNull()) out = value;
   }
   YAML::Node child(const std::string& key) {
     seen_.insert(key);

@@ -97,10 +97,23 @@ void MppiSettings::validate(const std::string& prefix) const {
 }
 
 void CameraSpec::validate() const {
-  if (lookat.size() != 3) bad("task.camera.lookat", "must hold 3 values (x, y, z)");
-  if (!(distance > 0) || !std::isfinite(distance)) bad("task.camera.distance", "must be finite and > 0");
-  if (!std::isfinite(azimuth)) bad("task.camera.azimuth", "must be finite");
-  if (!(elevation >= -90 && elevation <= 90)) bad("task.camera.elevation", "must be in [-90, 90] degrees");
+  if (!lookat.empty() && lookat.size() != 3) bad("task.camera.lookat", "must hold 3 values (x, y, z)");
+  for (double v : lookat)
+    if (!std::isfinite(v)) bad("task.camera.lookat", "must be finite");
+  if (distance && (!(*distance > 0) || !std::isfinite(*distance))) bad("task.camera.distance", "must be finite and > 0");
+  if (azimuth && !std::isfinite(*azimuth)) bad("task.camera.azimuth", "must be finite");
+  if (elevation && !(*elevation >= -90 && *elevation <= 90)) bad("task.camera.elevation", "must be in [-90, 90] degrees");
+}
+
+CameraSpec::View CameraSpec::view(const mjModel* m) const {
+  mjvCamera c;
+  mjv_defaultFreeCamera(m, &c);  // the model's framing, as MuJoCo's viewer opens it
+  View v{{c.lookat[0], c.lookat[1], c.lookat[2]}, c.distance, c.azimuth, c.elevation};
+  for (size_t i = 0; i < lookat.size() && i < 3; ++i) v.lookat[i] = lookat[i];
+  if (distance) v.distance = *distance;
+  if (azimuth) v.azimuth = *azimuth;
+  if (elevation) v.elevation = *elevation;
+  return v;
 }
 
 void TaskSpec::validate() const {

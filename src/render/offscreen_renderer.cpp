@@ -71,10 +71,11 @@ OffscreenRenderer::OffscreenRenderer(std::shared_ptr<const Task> task, int width
     } else {
       g.cam.type = mjCAMERA_FREE;
     }
-    for (int i = 0; i < 3; ++i) g.cam.lookat[i] = cs.lookat[static_cast<size_t>(i)];
-    g.cam.distance = cs.distance;
-    g.cam.azimuth = cs.azimuth;
-    g.cam.elevation = cs.elevation;
+    const CameraSpec::View v = cs.view(g.model);
+    for (int i = 0; i < 3; ++i) g.cam.lookat[i] = v.lookat[i];
+    g.cam.distance = v.distance;
+    g.cam.azimuth = v.azimuth;
+    g.cam.elevation = v.elevation;
   }
   mjv_defaultOption(&g.opt);
   g.ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 0, nullptr);
@@ -107,6 +108,8 @@ Image OffscreenRenderer::render(const double* qpos, const std::string& caption) 
   mju_copy(g.data->qpos, qpos, g.model->nq);
   mju_zero(g.data->qvel, g.model->nv);
   mj_forward(g.model, g.data);
+  if (g.cam.type == mjCAMERA_TRACKING)  // exactly on the body (MuJoCo's own tracking eases toward it, frame by
+    mju_copy3(g.cam.lookat, g.data->subtree_com + 3 * g.cam.trackbodyid);  // frame, and would lag between clips)
   mjv_updateScene(g.model, g.data, &g.opt, nullptr, &g.cam, mjCAT_ALL, &g.scn);
   const mjrRect viewport{0, 0, width_, height_};
   mjr_render(viewport, &g.scn, &g.con);

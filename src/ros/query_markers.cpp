@@ -107,7 +107,7 @@ QueryMarkers::QueryMarkers(std::shared_ptr<const hsbc::Task> task, double fps, d
       side_ = col(d_->cam_xmat + 9 * id, 0);
     }
   } else {
-    const double az = cam.azimuth * M_PI / 180;
+    const double az = cam.view(m_).azimuth * M_PI / 180;
     side_ = Eigen::Vector3d(std::sin(az), -std::cos(az), 0);
   }
   side_.z() = 0;

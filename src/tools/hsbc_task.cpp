@@ -137,6 +137,19 @@ int main(int argc, char** argv) {
         return 1;
       }
     }
+    {  // the view of people's clips
+      const hsbc::CameraSpec& c = spec.camera;
+      const hsbc::CameraSpec::View v = c.view(m);
+      if (!c.camera.empty())
+        std::printf("clips' camera: the model's camera '%s'\n", c.camera.c_str());
+      else if (!c.track_body.empty())
+        std::printf("clips' camera: following body '%s' at distance %.3g, azimuth %.3g, elevation %.3g\n",
+                    c.track_body.c_str(), v.distance, v.azimuth, v.elevation);
+      else
+        std::printf("clips' camera: looking at [%.3g, %.3g, %.3g] from distance %.3g, azimuth %.3g, elevation %.3g%s\n",
+                    v.lookat[0], v.lookat[1], v.lookat[2], v.distance, v.azimuth, v.elevation,
+                    c.lookat.empty() && !c.distance ? " (the model's framing; task.camera sets a view)" : "");
+    }
     for (const auto& [section, params] : spec.learner_defaults)  // this task's learner settings
       for (const auto& [key, value] : params)
         std::printf("learner default: %s.%s = %s (a session's own setting wins)\n", section.c_str(), key.c_str(),

@@ -37,7 +37,7 @@ TEST(BringYourOwnRobot, CheckPrintsWhatASessionWillSee) {
   for (const char* want : {"task 'reacher'", "nq 2, nv 2, nu 2", "0.02 s a control step", "shoulder_motor", "elbow_motor",
                            "joint shoulder", "features (the learned reward's input, 8)", "sin:shoulder", "ctrl:elbow_motor",
                            "ground-truth reward: declared", "site.fingertip.x", "reward at the start state",
-                           "200 control steps, stable", "ok: task 'reacher' is ready"})
+                           "200 control steps, stable", "clips' camera: the model's camera 'top'", "ok: task 'reacher' is ready"})
     EXPECT_NE(r.output.find(want), std::string::npos) << want << " in\n" << r.output;
   // by path too, and the same for a task without a reward
   const std::string no_reward = broken_copy("true_reward:", "unused_reward:");
@@ -64,7 +64,7 @@ TEST(BringYourOwnRobot, CheckShowsAMuscleModelsTendonsAndActivations) {
   ASSERT_EQ(r.status, 0) << r.output;
   for (const char* want : {"0.005 s a control step", "tendon SF, muscle", "tendon BE, muscle",
                            "features (the learned reward's input, 8)", "qpos:shoulder, qpos:elbow, act:SF", "act:BE",
-                           "ground-truth reward: none"})
+                           "ground-truth reward: none", "clips' camera: looking at", "(the model's framing"})
     EXPECT_NE(r.output.find(want), std::string::npos) << want << " in\n" << r.output;
   std::remove(path.c_str());
 }

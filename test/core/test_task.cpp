@@ -252,6 +252,46 @@ TEST(Task, OwnModelsAreReadAsTheyAreAndMisfitsNamed) {
   EXPECT_NO_THROW(Task{s});
 }
 
+// A task that leaves its camera (or some of its fields) out sees the model as MuJoCo's viewer opens it: the model's
+// centre and extent, the azimuth and elevation of its <visual><global>; what the task gives wins, field by field.
+TEST(Task, CameraFieldsLeftOutFrameTheModel) {
+  const std::string model = write_tmp("framed.xml", R"(<mujoco><visual><global azimuth="30" elevation="-60"/></visual>
+      <worldbody><body pos="2 1 0.5"><joint type="hinge" axis="0 1 0"/><geom size="0.2"/>
+        <body pos="0 0 -1"><joint name="j" type="hinge" axis="0 1 0"/><geom size="0.2"/></body></body></worldbody>
+      <actuator><motor joint="j"/></actuator></mujoco>)");
+  const std::string head = "name: framed\nmodel_file: " + model + "\nfeatures: [{type: qpos}]\n";
+  const Task none(load_task_file(write_tmp("framed.yaml", head)));
+  const mjModel* m = none.model();
+  const CameraSpec::View v = none.spec().camera.view(m);
+  EXPECT_NEAR(v.lookat[0], m->stat.center[0], 1e-6);
+  EXPECT_NEAR(v.lookat[2], m->stat.center[2], 1e-6);
+  EXPECT_NEAR(v.lookat[0], 2.0, 0.1) << "the centre of the model's bodies";
+  EXPECT_NEAR(v.lookat[2], 0.0, 0.2);
+  EXPECT_NEAR(v.distance, 1.5 * m->stat.extent, 1e-6);
+  EXPECT_GT(v.distance, 1.0) << "far enough to see a model over 1 m tall";
+  EXPECT_DOUBLE_EQ(v.azimuth, 30);
+  EXPECT_DOUBLE_EQ(v.elevation, -60);
+
+  const Task some(load_task_file(write_tmp("framed2.yaml", head + "camera: {elevation: -90, lookat: [0, 0, 1]}\n")));
+  const CameraSpec::View w = some.spec().camera.view(some.model());
+  EXPECT_DOUBLE_EQ(w.elevation, -90);
+  EXPECT_DOUBLE_EQ(w.lookat[0], 0);
+  EXPECT_DOUBLE_EQ(w.lookat[2], 1);
+  EXPECT_NEAR(w.distance, v.distance, 1e-9) << "not given: the model's";
+  EXPECT_DOUBLE_EQ(w.azimuth, 30);
+
+  for (const auto& [block, field] : std::vector<std::pair<std::string, std::string>>{
+           {"{lookat: [0, 1]}", "task.camera.lookat"}, {"{distance: 0}", "task.camera.distance"},
+           {"{elevation: -100}", "task.camera.elevation"}, {"{distance: near}", "task.camera.distance"}}) {
+    try {
+      Task bad(load_task_file(write_tmp("framed3.yaml", head + "camera: " + block + "\n")));
+      ADD_FAILURE() << block << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << block << ": " << e.what();
+    }
+  }
+}
+
 // A model's own sensors as features: taken where the rest are (after mj_step1), relative frames kept, slices and
 // clipping as for joints, acceleration-stage sensors refused since they are not computed yet there.
 TEST(Task, SensorFeaturesReadTheModelsSensors) {

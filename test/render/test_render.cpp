@@ -64,6 +64,25 @@ TEST(Render, WalkerIsFollowedByItsCamera) {
   const Image a = r.render(q0.data()), b = r.render(q1.data());
   EXPECT_GT(pixel_std(a), 10.0);
   EXPECT_GT(pixel_std(b), 10.0) << "the walker left the picture";
+  // the camera is on the body at every frame, whatever was rendered before (a query's two clips alternate)
+  OffscreenRenderer fresh(t, 128, 96);
+  EXPECT_EQ(fresh.render(q1.data()).rgb, b.rgb) << "the view lags behind the body";
+  EXPECT_EQ(r.render(q0.data()).rgb, a.rgb);
+}
+
+// A model brought without a camera block, standing 5 m from the origin: the clips frame it (the model's own centre
+// and extent), so moving its arm changes the picture. (A view fixed on the origin would not see it at all.)
+TEST(Render, AModelWithoutACameraBlockIsFramed) {
+  const std::string dir = ::testing::TempDir();
+  std::ofstream(dir + "away.xml") << R"(<mujoco><worldbody><light pos="5 0 4"/>
+      <body pos="5 0 1"><joint name="j" type="hinge" axis="0 1 0"/><geom type="capsule" fromto="0 0 0 0.8 0 0" size="0.1"/>
+      </body></worldbody><actuator><motor joint="j"/></actuator></mujoco>)";
+  std::ofstream(dir + "away.yaml") << "name: away\nmodel_file: away.xml\nfeatures: [{type: qpos}]\n";
+  auto t = std::make_shared<Task>(load_task_file(dir + "away.yaml"));
+  OffscreenRenderer r(t, 128, 96);
+  const double level[1] = {0.0}, raised[1] = {-1.2};
+  const Image a = r.render(level), b = r.render(raised);
+  EXPECT_GT(differing_pixels(a, b), 200) << "the arm moved out of sight of the camera";
 }
 
 TEST(Render, BadCameraSettingsNameTheField) {

@@ -6,6 +6,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -58,12 +59,21 @@ struct MppiSettings {
 /// How the task is filmed for people (rendered query clips). Either a camera of the model (`camera`), or a free
 /// camera looking at `lookat` (world) or following a body (`track_body`, e.g. a walker's torso) from `distance`,
 /// `azimuth` and `elevation` (degrees).
+/// The view of rendered query clips (and of rviz's side-by-side markers). A field left unset frames the model as
+/// MuJoCo's viewer does (mjv_defaultFreeCamera): its centre at qpos0 (mjModel::stat.center), 1.5 times its extent
+/// (stat.extent) away, at the azimuth and elevation of its <visual><global> (MuJoCo's defaults: 90 and -45 degrees).
 struct CameraSpec {
   std::string camera;               // a named camera of the model ("" : the free camera below)
   std::string track_body;           // "" : fixed at lookat
-  std::vector<double> lookat{0, 0, 0.5};
-  double distance = 3.0, azimuth = 90.0, elevation = -15.0;
+  std::vector<double> lookat;       // 3 values; empty: the model's centre (unused while tracking a body)
+  std::optional<double> distance, azimuth, elevation;  // metres, degrees, degrees
   void validate() const;            // throws std::invalid_argument naming the field
+  /// The free or tracking camera's settings, every unset field taken from the model.
+  struct View {
+    double lookat[3];
+    double distance, azimuth, elevation;
+  };
+  View view(const mjModel* m) const;
 };
 
 struct TaskSpec {
