@@ -56,10 +56,9 @@ struct MppiSettings {
   void validate(const std::string& prefix) const;
 };
 
-/// How the task is filmed for people (rendered query clips). Either a camera of the model (`camera`), or a free
-/// camera looking at `lookat` (world) or following a body (`track_body`, e.g. a walker's torso) from `distance`,
-/// `azimuth` and `elevation` (degrees).
-/// The view of rendered query clips (and of rviz's side-by-side markers). A field left unset frames the model as
+/// How the task is filmed for people (rendered query clips; rviz's markers take their left-to-right from it). Either
+/// a camera of the model (`camera`), or a free camera looking at `lookat` (world) or following a body (`track_body`,
+/// e.g. a walker's torso) from `distance`, `azimuth` and `elevation` (degrees). A field left unset frames the model as
 /// MuJoCo's viewer does (mjv_defaultFreeCamera): its centre at qpos0 (mjModel::stat.center), 1.5 times its extent
 /// (stat.extent) away, at the azimuth and elevation of its <visual><global> (MuJoCo's defaults: 90 and -45 degrees).
 struct CameraSpec {
