@@ -83,7 +83,7 @@ target_compile_definitions(hsbc_render PRIVATE HSBC_SOURCE_SCRIPTS_DIR="${CMAKE_
 add_executable(hsbc_session src/tools/hsbc_session.cpp)
 target_link_libraries(hsbc_session hsbc_config hsbc_render)
 add_executable(hsbc_task src/tools/hsbc_task.cpp)
-target_link_libraries(hsbc_task hsbc_config)
+target_link_libraries(hsbc_task hsbc_config hsbc_render)
 
 # ---- ROS layer: message converters and the node classes; each node's main() only wires them
 add_library(hsbc_ros

@@ -1,10 +1,12 @@
 // hsbc_task: checks a task file before a session is run on it.
-//   hsbc_task check TASK [--seed S] [--steps N]
+//   hsbc_task check TASK [--seed S] [--steps N] [--clip FILE.gif|FILE.mp4]
 // TASK is a name under config/tasks/ or a path to a task YAML. Loads the task and its model, then prints what a
 // session will see: the model's size and timing, the actuators (the planner's actions), the reward-input features,
 // the ground-truth reward (registered, declared or none) with its quantities, a start state's features and reward,
 // the task's defaults for learners' settings, and N control steps of random actions (stable or not, the reward's
-// range). Exits 1 with the reason when the file, the model, a feature, the reward or a learner setting is wrong.
+// range). --clip renders those steps as people's clips show them (the task's camera, 320x240, 20 frames a second),
+// up to the step where the simulation went unstable if it did. Exits 1 with the reason when the file, the model, a
+// feature, the reward or a learner setting is wrong.
 #include <mujoco/mujoco.h>
 
 #include <algorithm>
@@ -12,17 +14,20 @@
 #include <cstdio>
 #include <iostream>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "hsbc_alignment/config/config_loader.hpp"
 #include "hsbc_alignment/core/rng.hpp"
 #include "hsbc_alignment/core/task.hpp"
+#include "hsbc_alignment/render/offscreen_renderer.hpp"
 
 namespace {
 void usage() {
-  std::cerr << "usage: hsbc_task check TASK [--seed S] [--steps N]\n"
-               "  TASK: a name under config/tasks/ (e.g. reacher) or a path to a task YAML\n";
+  std::cerr << "usage: hsbc_task check TASK [--seed S] [--steps N] [--clip FILE]\n"
+               "  TASK: a name under config/tasks/ (e.g. reacher) or a path to a task YAML\n"
+               "  --clip FILE: the N random-action steps as a clip (.gif or .mp4), seen by the task's camera\n";
 }
 const char* integrator_name(int i) {
   switch (i) {
@@ -45,6 +50,7 @@ int main(int argc, char** argv) {
   const std::string which = argv[2];
   uint64_t seed = 1;
   int steps = 200;
+  std::string clip;
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
     try {
@@ -53,6 +59,15 @@ int main(int argc, char** argv) {
       } else if (a == "--steps" && i + 1 < argc) {
         steps = std::stoi(argv[++i]);
         if (steps < 0) throw std::invalid_argument("negative");
+      } else if (a == "--clip" && i + 1 < argc) {
+        clip = argv[++i];
+        const auto ends = [&](const std::string& e) {
+          return clip.size() > e.size() && clip.compare(clip.size() - e.size(), e.size(), e) == 0;
+        };
+        if (!ends(".gif") && !ends(".mp4")) {
+          std::cerr << "hsbc_task: --clip needs a .gif or .mp4 file, not '" << clip << "'\n";
+          return 2;
+        }
       } else {
         std::cerr << "hsbc_task: unexpected argument '" << a << "'\n";
         usage();
@@ -66,7 +81,8 @@ int main(int argc, char** argv) {
   try {
     const std::string file = hsbc::resolve_task(which, hsbc::default_config_dir());
     const hsbc::TaskSpec spec = hsbc::load_task_file(file);
-    const hsbc::Task task(spec);
+    const auto shared = std::make_shared<const hsbc::Task>(spec);
+    const hsbc::Task& task = *shared;
     const mjModel* m = task.model();
     std::printf("task '%s' (%s)\n", spec.name.c_str(), file.c_str());
     std::printf("model %s: nq %d, nv %d, nu %d, %d bodies (besides the world), %d joints, %d sensors\n", spec.model_file.c_str(), m->nq, m->nv,
@@ -154,6 +170,26 @@ int main(int argc, char** argv) {
       for (const auto& [key, value] : params)
         std::printf("learner default: %s.%s = %s (a session's own setting wins)\n", section.c_str(), key.c_str(),
                     value.c_str());
+    std::vector<std::vector<double>> states{std::vector<double>(d->qpos, d->qpos + m->nq)};  // for --clip
+    // Writes the clip of the states so far (when asked); false, with the reason on stderr, when it cannot.
+    const auto write_states = [&]() {
+      if (clip.empty()) return true;
+      try {
+        hsbc::Trajectory t;
+        t.dt = m->opt.timestep * spec.frame_skip;
+        t.qpos.resize(m->nq, static_cast<Eigen::Index>(states.size()));
+        for (size_t k = 0; k < states.size(); ++k)
+          for (int i = 0; i < m->nq; ++i) t.qpos(i, static_cast<Eigen::Index>(k)) = states[k][i];
+        hsbc::OffscreenRenderer r(shared, 320, 240);
+        const auto frames = hsbc::render_trajectory_frames(r, t, 20.0, "random actions");
+        hsbc::write_clip(frames, 20.0, clip);
+        std::printf("clip: %s (%zu frames, %zu control steps)\n", clip.c_str(), frames.size(), states.size() - 1);
+        return true;
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "hsbc_task: error: --clip %s: %s\n", clip.c_str(), e.what());
+        return false;
+      }
+    };
     if (steps > 0) {
       double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
       int done = 0;
@@ -165,6 +201,7 @@ int main(int argc, char** argv) {
           stable = false;
           break;
         }
+        if (!clip.empty()) states.emplace_back(d->qpos, d->qpos + m->nq);
         for (float v : f)
           if (!std::isfinite(v)) stable = false;
         if (task.has_true_reward()) {
@@ -178,6 +215,7 @@ int main(int argc, char** argv) {
         if (!stable) break;
       }
       if (!stable) {
+        write_states();
         std::printf("random actions (seed %llu): the simulation went unstable at control step %d: check the model's "
                     "timestep, frame_skip and actuator gains\n",
                     static_cast<unsigned long long>(seed), done);
@@ -187,6 +225,7 @@ int main(int argc, char** argv) {
       if (task.has_true_reward()) std::printf("; reward min %.4g, mean %.4g, max %.4g", lo, sum / steps, hi);
       std::printf("\n");
     }
+    if (!write_states()) return 1;
     std::printf("ok: task '%s' is ready%s\n", spec.name.c_str(),
                 task.has_true_reward() ? "" : " for sessions answered by people (a ROS session, teacher:=none)");
     return 0;

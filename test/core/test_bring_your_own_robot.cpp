@@ -54,6 +54,21 @@ TEST(BringYourOwnRobot, CheckPrintsWhatASessionWillSee) {
   std::remove(no_reward.c_str());
 }
 
+// What people will see of the robot before any session: the random steps as a clip, through the task's camera.
+TEST(BringYourOwnRobot, CheckRendersTheRandomStepsAsAClip) {
+  const std::string gif = ::testing::TempDir() + "/reacher_check.gif";
+  std::remove(gif.c_str());
+  RunResult r = run_command(kTask + " check reacher --steps 30 --clip " + gif);
+  ASSERT_EQ(r.status, 0) << r.output;
+  // 20 frames a second of 0.02 s steps: every 3rd of the 31 states
+  EXPECT_NE(r.output.find("clip: " + gif + " (11 frames, 30 control steps)"), std::string::npos) << r.output;
+  EXPECT_EQ(read(gif).substr(0, 6), "GIF89a");
+  std::remove(gif.c_str());
+  r = run_command(kTask + " check reacher --clip " + ::testing::TempDir() + "/reacher.avi");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--clip needs a .gif or .mp4 file"), std::string::npos) << r.output;
+}
+
 // A model from elsewhere as it comes (Debian's muscle arm, libmujoco-samples): each actuator's tendon and muscle
 // named, the muscles' activations as features, a task without a reward.
 TEST(BringYourOwnRobot, CheckShowsAMuscleModelsTendonsAndActivations) {
