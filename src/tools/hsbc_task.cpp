@@ -170,20 +170,19 @@ int main(int argc, char** argv) {
       for (const auto& [key, value] : params)
         std::printf("learner default: %s.%s = %s (a session's own setting wins)\n", section.c_str(), key.c_str(),
                     value.c_str());
-    std::vector<std::vector<double>> states{std::vector<double>(d->qpos, d->qpos + m->nq)};  // for --clip
+    std::vector<double> states(d->qpos, d->qpos + m->nq);  // for --clip: qpos of every step, one after the other
     // Writes the clip of the states so far (when asked); false, with the reason on stderr, when it cannot.
     const auto write_states = [&]() {
       if (clip.empty()) return true;
       try {
         hsbc::Trajectory t;
         t.dt = m->opt.timestep * spec.frame_skip;
-        t.qpos.resize(m->nq, static_cast<Eigen::Index>(states.size()));
-        for (size_t k = 0; k < states.size(); ++k)
-          for (int i = 0; i < m->nq; ++i) t.qpos(i, static_cast<Eigen::Index>(k)) = states[k][i];
+        const Eigen::Index T = static_cast<Eigen::Index>(states.size()) / m->nq;
+        t.qpos = Eigen::Map<const Eigen::MatrixXd>(states.data(), m->nq, T);
         hsbc::OffscreenRenderer r(shared, 320, 240);
         const auto frames = hsbc::render_trajectory_frames(r, t, 20.0, "random actions");
         hsbc::write_clip(frames, 20.0, clip);
-        std::printf("clip: %s (%zu frames, %zu control steps)\n", clip.c_str(), frames.size(), states.size() - 1);
+        std::printf("clip: %s (%zu frames, %ld control steps)\n", clip.c_str(), frames.size(), static_cast<long>(T - 1));
         return true;
       } catch (const std::exception& e) {
         std::fprintf(stderr, "hsbc_task: error: --clip %s: %s\n", clip.c_str(), e.what());
@@ -201,7 +200,7 @@ int main(int argc, char** argv) {
           stable = false;
           break;
         }
-        if (!clip.empty()) states.emplace_back(d->qpos, d->qpos + m->nq);
+        if (!clip.empty()) states.insert(states.end(), d->qpos, d->qpos + m->nq);
         for (float v : f)
           if (!std::isfinite(v)) stable = false;
         if (task.has_true_reward()) {
