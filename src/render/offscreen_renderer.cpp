@@ -108,8 +108,9 @@ Image OffscreenRenderer::render(const double* qpos, const std::string& caption) 
   mju_copy(g.data->qpos, qpos, g.model->nq);
   mju_zero(g.data->qvel, g.model->nv);
   mj_forward(g.model, g.data);
-  if (g.cam.type == mjCAMERA_TRACKING)  // exactly on the body (MuJoCo's own tracking eases toward it, frame by
-    mju_copy3(g.cam.lookat, g.data->subtree_com + 3 * g.cam.trackbodyid);  // frame, and would lag between clips)
+  // A tracking camera looks exactly at its body: MuJoCo's own tracking eases toward it render by render, so a query's
+  // two clips, rendered alternately, would share a view that lags between them.
+  if (g.cam.type == mjCAMERA_TRACKING) mju_copy3(g.cam.lookat, g.data->subtree_com + 3 * g.cam.trackbodyid);
   mjv_updateScene(g.model, g.data, &g.opt, nullptr, &g.cam, mjCAT_ALL, &g.scn);
   const mjrRect viewport{0, 0, width_, height_};
   mjr_render(viewport, &g.scn, &g.con);
