@@ -1,5 +1,10 @@
-// hsbc_task: checks a task file before a session is run on it.
+// hsbc_task: writes a first task file for a model, and checks a task file before a session is run on it.
+//   hsbc_task init MODEL.xml [--name NAME] [--out FILE]
 //   hsbc_task check TASK [--seed S] [--steps N] [--clip FILE.gif|FILE.mp4]
+// init writes (to FILE, or prints) a task file a session can run on as it is: the model's timestep, a frame skip
+// for a control step of about 0.02 s, features of every joint and actuator (a floating base's height, uprightness
+// and velocity in place of its position), a camera following a floating base, and no ground-truth reward (people
+// answer), each key commented.
 // TASK is a name under config/tasks/ or a path to a task YAML. Loads the task and its model, then prints what a
 // session will see: the model's size and timing, the actuators (the planner's actions), the reward-input features,
 // the ground-truth reward (registered, declared or none) with its quantities, a start state's features and reward,
@@ -12,6 +17,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -25,7 +32,9 @@
 
 namespace {
 void usage() {
-  std::cerr << "usage: hsbc_task check TASK [--seed S] [--steps N] [--clip FILE]\n"
+  std::cerr << "usage: hsbc_task init MODEL.xml [--name NAME] [--out FILE]\n"
+               "       hsbc_task check TASK [--seed S] [--steps N] [--clip FILE]\n"
+               "  init: a first task file for the model (printed, or written to FILE)\n"
                "  TASK: a name under config/tasks/ (e.g. reacher) or a path to a task YAML\n"
                "  --clip FILE: the N random-action steps as a clip (.gif or .mp4), seen by the task's camera\n";
 }
@@ -40,9 +49,113 @@ std::string name_of(const mjModel* m, int type, int id) {
   const char* n = mj_id2name(m, type, id);
   return n && *n ? n : "#" + std::to_string(id);
 }
+
+// hsbc_task init: the task file's text for the model at `model_path`, which the file names as `model_ref`.
+std::string init_task(const std::string& model_path, const std::string& model_ref, const std::string& name) {
+  char error[1000] = "";
+  mjModel* m = mj_loadXML(model_path.c_str(), nullptr, error, sizeof(error));
+  if (!m) throw std::invalid_argument("cannot load the model '" + model_path + "': " + error);
+  std::unique_ptr<mjModel, void (*)(mjModel*)> own(m, mj_deleteModel);
+  if (m->nu == 0) throw std::invalid_argument("the model '" + model_path + "' has no actuators: the planner acts through them");
+  const double dt = m->opt.timestep;
+  const int skip = std::max(1, static_cast<int>(std::lround(0.02 / dt)));
+  std::vector<std::string> free_joints, free_bodies, unnamed_free;
+  for (int j = 0; j < m->njnt; ++j) {
+    if (m->jnt_type[j] != mjJNT_FREE) continue;
+    const char* jn = mj_id2name(m, mjOBJ_JOINT, j);
+    const char* bn = mj_id2name(m, mjOBJ_BODY, m->jnt_bodyid[j]);
+    if (jn && *jn) free_joints.push_back(jn); else unnamed_free.push_back(bn && *bn ? bn : "#" + std::to_string(m->jnt_bodyid[j]));
+    if (bn && *bn) free_bodies.push_back(bn);
+  }
+  const auto list = [](const std::vector<std::string>& v) {
+    std::string out;
+    for (const auto& x : v) out += (out.empty() ? "" : ", ") + x;
+    return "[" + out + "]";
+  };
+  char buf[256];
+  std::string y = "# A first task file for " + model_path + ", written by hsbc_task init. Every key: docs/own_robot.md.\n"
+                  "# Check it with `hsbc_task check FILE` (--clip check.gif films random steps as people will see them).\n";
+  y += "name: " + name + "\n";
+  y += "model_file: " + model_ref + "   # absolute, or relative to this file\n";
+  std::snprintf(buf, sizeof(buf), "frame_skip: %d   # mj_steps per control step: the model's timestep %g s x %d = %g s\n", skip, dt,
+                skip, dt * skip);
+  y += buf;
+  y += "start: {qpos_noise: 0.01, qvel_noise: 0.01}   # the model's qpos0, each coordinate +- 0.01\n";
+  y += "# what the learned reward sees\nfeatures:\n";
+  if (free_joints.empty())
+    y += "  - {type: qpos}              # every joint's coordinates\n";
+  else
+    y += "  - {type: qpos, exclude: " + list(free_joints) + "}   # every joint but the floating base's\n";
+  for (const auto& b : unnamed_free)
+    y += "  # the free joint of body " + b + " has no name: its position enters qpos (name it to exclude it)\n";
+  y += "  - {type: qvel, clip: 10}     # every joint's velocity, clipped to +-10\n";
+  if (!free_bodies.empty()) {
+    y += "  - {type: body_z, names: " + list(free_bodies) + "}         # the floating base's height,\n";
+    y += "  - {type: body_upright, names: " + list(free_bodies) + "}   # how upright it is,\n";
+    y += "  - {type: body_vel, names: " + list(free_bodies) + ", clip: 10}   # and its velocity\n";
+  }
+  y += "  - {type: ctrl}               # the actions\n";
+  y += "# No ground-truth reward: sessions are answered by people (learn.launch teacher:=none). To let a synthetic\n"
+       "# teacher answer (and to report the oracle and Pearson), declare one, e.g.\n"
+       "# true_reward: {expression: \"exp(-hypot(site.tip.x - site.goal.x, site.tip.y - site.goal.y))\"}\n";
+  std::snprintf(buf, sizeof(buf), "train_length: 100     # control steps of a training rollout (%g s)\n", 100 * dt * skip);
+  y += buf;
+  std::snprintf(buf, sizeof(buf), "eval_length: 200      # ... of the final evaluation rollout (%g s)\n", 200 * dt * skip);
+  y += buf;
+  std::snprintf(buf, sizeof(buf), "segment_length: 50    # ... of each of a query's two clips (%g s)\n", 50 * dt * skip);
+  y += buf;
+  if (!free_bodies.empty())
+    y += "camera: {track_body: " + free_bodies.front() + "}   # people's clips follow the floating base\n";
+  else
+    y += "# camera: {elevation: -90}   # people's clips; left out, the model is framed as MuJoCo's viewer opens it\n";
+  return y;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc >= 3 && std::string(argv[1]) == "init") {
+    std::string name, out;
+    for (int i = 3; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == "--name" && i + 1 < argc) {
+        name = argv[++i];
+      } else if (a == "--out" && i + 1 < argc) {
+        out = argv[++i];
+      } else {
+        std::cerr << "hsbc_task: unexpected argument '" << a << "'\n";
+        usage();
+        return 2;
+      }
+    }
+    namespace fs = std::filesystem;
+    const fs::path model = fs::absolute(argv[2]).lexically_normal();
+    if (name.empty()) name = model.stem().string();
+    std::string ref = model.string();
+    if (!out.empty()) {  // relative to the file when the two share a folder below the root (a project moved whole)
+      const fs::path dir = fs::absolute(out).parent_path().lexically_normal();
+      const fs::path rel = model.lexically_relative(dir);
+      int up = 0, depth = 0;
+      for (const auto& part : rel) up += part == ".." ? 1 : 0;
+      for (const auto& part : dir.relative_path()) depth += part.empty() ? 0 : 1;
+      if (!rel.empty() && up < depth) ref = rel.string();
+    }
+    try {
+      const std::string text = init_task(model.string(), ref, name);
+      if (out.empty()) {
+        std::cout << text;
+      } else {
+        if (fs::exists(out)) throw std::invalid_argument("'" + out + "' exists: not overwritten");
+        std::ofstream f(out);
+        f << text;
+        if (!f) throw std::runtime_error("cannot write '" + out + "'");
+        std::cout << "wrote " << out << ": check it with hsbc_task check " << out << "\n";
+      }
+      return 0;
+    } catch (const std::exception& e) {
+      std::cerr << "hsbc_task: error: " << e.what() << "\n";
+      return 1;
+    }
+  }
   if (argc < 3 || std::string(argv[1]) != "check") {
     usage();
     return argc >= 2 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") ? 0 : 2;

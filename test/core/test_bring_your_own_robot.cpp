@@ -54,6 +54,40 @@ TEST(BringYourOwnRobot, CheckPrintsWhatASessionWillSee) {
   std::remove(no_reward.c_str());
 }
 
+// The first step with a model and nothing else: init writes a task file that check accepts as it is.
+TEST(BringYourOwnRobot, InitWritesATaskFileThatChecks) {
+  const std::string dir = ::testing::TempDir();
+  const std::string yaml = dir + "/humanoid_init.yaml";
+  std::remove(yaml.c_str());
+  RunResult r = run_command(kTask + " init /usr/share/mujoco/model/humanoid/humanoid.xml --out " + yaml);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string text = read(yaml);
+  for (const char* want : {"name: humanoid", "frame_skip: 4", "0.005 s x 4 = 0.02 s", "{type: qpos, exclude: [root]}",
+                           "{type: body_upright, names: [torso]}", "{type: ctrl}", "camera: {track_body: torso}"})
+    EXPECT_NE(text.find(want), std::string::npos) << want << " in\n" << text;
+  r = run_command(kTask + " check " + yaml + " --steps 20");
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("qpos:abdomen_z"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("qpos:root"), std::string::npos) << "the floating base's position is not a feature";
+  EXPECT_NE(r.output.find("answered by people"), std::string::npos) << r.output;
+  r = run_command(kTask + " init /usr/share/mujoco/model/humanoid/humanoid.xml --out " + yaml);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("exists: not overwritten"), std::string::npos) << r.output;
+  std::remove(yaml.c_str());
+
+  // printed, for a fixed-base model, under a name of one's own
+  r = run_command(kTask + " init " + kConfig + "/../models/reacher.xml --name arm");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("name: arm\n"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("  - {type: qpos}"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("# camera:"), std::string::npos) << "no floating base: the model's framing";
+
+  std::ofstream(dir + "/still.xml") << "<mujoco><worldbody><body><joint/><geom size='0.1'/></body></worldbody></mujoco>";
+  r = run_command(kTask + " init " + dir + "/still.xml");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("has no actuators"), std::string::npos) << r.output;
+}
+
 // What people will see of the robot before any session: the random steps as a clip, through the task's camera.
 TEST(BringYourOwnRobot, CheckRendersTheRandomStepsAsAClip) {
   const std::string gif = ::testing::TempDir() + "/reacher_check.gif";
