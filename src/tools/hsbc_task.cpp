@@ -21,6 +21,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <sstream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -50,6 +51,13 @@ std::string name_of(const mjModel* m, int type, int id) {
   return n && *n ? n : "#" + std::to_string(id);
 }
 
+// A YAML double-quoted scalar (an MJCF name may hold any character).
+std::string quoted(const std::string& v) {
+  std::string q = "\"";
+  for (char c : v) q += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
+  return q + "\"";
+}
+
 // hsbc_task init: the task file's text for the model at `model_path`, which the file names as `model_ref`.
 std::string init_task(const std::string& model_path, const std::string& model_ref, const std::string& name) {
   char error[1000] = "";
@@ -59,56 +67,56 @@ std::string init_task(const std::string& model_path, const std::string& model_re
   if (m->nu == 0) throw std::invalid_argument("the model '" + model_path + "' has no actuators: the planner acts through them");
   const double dt = m->opt.timestep;
   const int skip = std::max(1, static_cast<int>(std::lround(0.02 / dt)));
+  const double step = dt * skip;
   std::vector<std::string> free_joints, free_bodies, unnamed_free;
   for (int j = 0; j < m->njnt; ++j) {
     if (m->jnt_type[j] != mjJNT_FREE) continue;
     const char* jn = mj_id2name(m, mjOBJ_JOINT, j);
     const char* bn = mj_id2name(m, mjOBJ_BODY, m->jnt_bodyid[j]);
-    if (jn && *jn) free_joints.push_back(jn); else unnamed_free.push_back(bn && *bn ? bn : "#" + std::to_string(m->jnt_bodyid[j]));
+    if (jn && *jn) free_joints.push_back(jn); else unnamed_free.push_back(name_of(m, mjOBJ_BODY, m->jnt_bodyid[j]));
     if (bn && *bn) free_bodies.push_back(bn);
   }
   const auto list = [](const std::vector<std::string>& v) {
     std::string out;
-    for (const auto& x : v) out += (out.empty() ? "" : ", ") + x;
+    for (const auto& x : v) out += (out.empty() ? "" : ", ") + quoted(x);
     return "[" + out + "]";
   };
-  char buf[256];
-  std::string y = "# A first task file for " + model_path + ", written by hsbc_task init. Every key: docs/own_robot.md.\n"
-                  "# Check it with `hsbc_task check FILE` (--clip check.gif films random steps as people will see them).\n";
-  y += "name: " + name + "\n";
-  y += "model_file: " + model_ref + "   # absolute, or relative to this file\n";
-  std::snprintf(buf, sizeof(buf), "frame_skip: %d   # mj_steps per control step: the model's timestep %g s x %d = %g s\n", skip, dt,
-                skip, dt * skip);
-  y += buf;
-  y += "start: {qpos_noise: 0.01, qvel_noise: 0.01}   # the model's qpos0, each coordinate +- 0.01\n";
-  y += "# what the learned reward sees\nfeatures:\n";
+  const hsbc::TaskSpec defaults;  // the lengths a task file may leave out, written with their seconds
+  std::ostringstream y;
+  y << "# A first task file for " << model_path << ", written by hsbc_task init. Every key: docs/own_robot.md.\n"
+    << "# Check it with `hsbc_task check FILE` (--clip check.gif films random steps as people will see them).\n"
+    << "name: " << quoted(name) << "\n"
+    << "model_file: " << quoted(model_ref) << "   # absolute, or relative to this file\n"
+    << "frame_skip: " << skip << "   # mj_steps per control step: the model's timestep " << dt << " s x " << skip << " = "
+    << step << " s\n"
+    << "start: {qpos_noise: 0.01, qvel_noise: 0.01}   # the model's qpos0, each coordinate +- 0.01: rollouts differ\n"
+    << "# what the learned reward sees\nfeatures:\n";
   if (free_joints.empty())
-    y += "  - {type: qpos}              # every joint's coordinates\n";
+    y << "  - {type: qpos}              # every joint's coordinates\n";
   else
-    y += "  - {type: qpos, exclude: " + list(free_joints) + "}   # every joint but the floating base's\n";
+    y << "  - {type: qpos, exclude: " << list(free_joints) << "}   # every joint but the floating base's\n";
   for (const auto& b : unnamed_free)
-    y += "  # the free joint of body " + b + " has no name: its position enters qpos (name it to exclude it)\n";
-  y += "  - {type: qvel, clip: 10}     # every joint's velocity, clipped to +-10\n";
-  if (!free_bodies.empty()) {
-    y += "  - {type: body_z, names: " + list(free_bodies) + "}         # the floating base's height,\n";
-    y += "  - {type: body_upright, names: " + list(free_bodies) + "}   # how upright it is,\n";
-    y += "  - {type: body_vel, names: " + list(free_bodies) + ", clip: 10}   # and its velocity\n";
-  }
-  y += "  - {type: ctrl}               # the actions\n";
-  y += "# No ground-truth reward: sessions are answered by people (learn.launch teacher:=none). To let a synthetic\n"
-       "# teacher answer (and to report the oracle and Pearson), declare one, e.g.\n"
-       "# true_reward: {expression: \"exp(-hypot(site.tip.x - site.goal.x, site.tip.y - site.goal.y))\"}\n";
-  std::snprintf(buf, sizeof(buf), "train_length: 100     # control steps of a training rollout (%g s)\n", 100 * dt * skip);
-  y += buf;
-  std::snprintf(buf, sizeof(buf), "eval_length: 200      # ... of the final evaluation rollout (%g s)\n", 200 * dt * skip);
-  y += buf;
-  std::snprintf(buf, sizeof(buf), "segment_length: 50    # ... of each of a query's two clips (%g s)\n", 50 * dt * skip);
-  y += buf;
+    y << "  # the free joint of body " << b << " has no name: its position enters qpos (name it to exclude it)\n";
+  y << "  - {type: qvel, clip: 10}     # every joint's velocity, clipped to +-10\n";
   if (!free_bodies.empty())
-    y += "camera: {track_body: " + free_bodies.front() + "}   # people's clips follow the floating base\n";
+    y << "  - {type: body_z, names: " << list(free_bodies) << "}         # the floating base's height,\n"
+      << "  - {type: body_upright, names: " << list(free_bodies) << "}   # how upright it is,\n"
+      << "  - {type: body_vel, names: " << list(free_bodies) << ", clip: 10}   # and its velocity\n";
+  y << "  - {type: ctrl}               # the actions\n"
+    << "# No ground-truth reward: sessions are answered by people (learn.launch teacher:=none). To let a synthetic\n"
+    << "# teacher answer (and to report the oracle and Pearson), declare one, e.g.\n"
+    << "# true_reward: {expression: \"exp(-hypot(site.tip.x - site.goal.x, site.tip.y - site.goal.y))\"}\n"
+    << "train_length: " << defaults.train_length << "     # control steps of a training rollout ("
+    << defaults.train_length * step << " s)\n"
+    << "eval_length: " << defaults.eval_length << "      # ... of the final evaluation rollout ("
+    << defaults.eval_length * step << " s)\n"
+    << "segment_length: " << defaults.segment_length << "    # ... of each of a query's two clips ("
+    << defaults.segment_length * step << " s)\n";
+  if (!free_bodies.empty())
+    y << "camera: {track_body: " << quoted(free_bodies.front()) << "}   # people's clips follow the floating base\n";
   else
-    y += "# camera: {elevation: -90}   # people's clips; left out, the model is framed as MuJoCo's viewer opens it\n";
-  return y;
+    y << "# camera: {elevation: -90}   # people's clips; left out, the model is framed as MuJoCo's viewer opens it\n";
+  return y.str();
 }
 }  // namespace
 

@@ -62,8 +62,8 @@ TEST(BringYourOwnRobot, InitWritesATaskFileThatChecks) {
   RunResult r = run_command(kTask + " init /usr/share/mujoco/model/humanoid/humanoid.xml --out " + yaml);
   ASSERT_EQ(r.status, 0) << r.output;
   const std::string text = read(yaml);
-  for (const char* want : {"name: humanoid", "frame_skip: 4", "0.005 s x 4 = 0.02 s", "{type: qpos, exclude: [root]}",
-                           "{type: body_upright, names: [torso]}", "{type: ctrl}", "camera: {track_body: torso}"})
+  for (const char* want : {"name: \"humanoid\"", "frame_skip: 4", "0.005 s x 4 = 0.02 s", "{type: qpos, exclude: [\"root\"]}",
+                           "{type: body_upright, names: [\"torso\"]}", "{type: ctrl}", "camera: {track_body: \"torso\"}"})
     EXPECT_NE(text.find(want), std::string::npos) << want << " in\n" << text;
   r = run_command(kTask + " check " + yaml + " --steps 20");
   EXPECT_EQ(r.status, 0) << r.output;
@@ -78,7 +78,7 @@ TEST(BringYourOwnRobot, InitWritesATaskFileThatChecks) {
   // printed, for a fixed-base model, under a name of one's own
   r = run_command(kTask + " init " + kConfig + "/../models/reacher.xml --name arm");
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("name: arm\n"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("name: \"arm\"\n"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("  - {type: qpos}"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("# camera:"), std::string::npos) << "no floating base: the model's framing";
 
