@@ -46,6 +46,8 @@ const char* integrator_name(int i) {
     default: return "implicit";
   }
 }
+constexpr float kLargeFeature = 100;  // check warns about features beyond +-this under random actions
+
 std::string name_of(const mjModel* m, int type, int id) {
   const char* n = mj_id2name(m, type, id);
   return n && *n ? n : "#" + std::to_string(id);
@@ -314,6 +316,7 @@ int main(int argc, char** argv) {
       double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
       int done = 0;
       bool stable = true;
+      std::vector<float> flo = f, fhi = f;  // each feature's range over the steps
       for (; done < steps; ++done) {
         for (auto& a : u) a = rng.uniform(-1, 1);
         double r = 0;
@@ -322,8 +325,10 @@ int main(int argc, char** argv) {
           break;
         }
         if (!clip.empty()) states.insert(states.end(), d->qpos, d->qpos + m->nq);
-        for (float v : f)
-          if (!std::isfinite(v)) stable = false;
+        for (size_t i = 0; i < f.size(); ++i) {
+          if (!std::isfinite(f[i])) stable = false;
+          flo[i] = std::min(flo[i], f[i]), fhi[i] = std::max(fhi[i], f[i]);
+        }
         if (task.has_true_reward()) {
           if (!std::isfinite(r)) {
             std::fprintf(stderr, "hsbc_task: error: random actions: the reward is not finite (%g) at control step %d\n",
@@ -344,6 +349,21 @@ int main(int argc, char** argv) {
       std::printf("random actions (seed %llu): %d control steps, stable", static_cast<unsigned long long>(seed), steps);
       if (task.has_true_reward()) std::printf("; reward min %.4g, mean %.4g, max %.4g", lo, sum / steps, hi);
       std::printf("\n");
+      // Features worth a second look: the reward networks take them as they are (no scaling).
+      std::string constant, large;
+      for (size_t i = 0; i < f.size(); ++i) {
+        if (fhi[i] - flo[i] <= 1e-6f * std::max(1.f, std::abs(fhi[i]))) constant += (constant.empty() ? "" : ", ") + names[i];
+        const float big = std::max(std::abs(flo[i]), std::abs(fhi[i]));
+        char v[32];
+        std::snprintf(v, sizeof(v), " (%.3g)", big);
+        if (big > kLargeFeature) large += (large.empty() ? "" : ", ") + names[i] + v;
+      }
+      if (!constant.empty())
+        std::printf("warning: features constant over the random steps (they cannot tell states apart): %s\n",
+                    constant.c_str());
+      if (!large.empty())
+        std::printf("warning: features beyond +-%g over the random steps (the reward networks take them unscaled: "
+                    "clip or rescale them): %s\n", kLargeFeature, large.c_str());
     }
     if (!write_states()) return 1;
     std::printf("ok: task '%s' is ready%s\n", spec.name.c_str(),

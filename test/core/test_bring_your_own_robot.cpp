@@ -103,6 +103,30 @@ TEST(BringYourOwnRobot, CheckRendersTheRandomStepsAsAClip) {
   EXPECT_NE(r.output.find("--clip needs a .gif or .mp4 file"), std::string::npos) << r.output;
 }
 
+// Features a learned reward can do nothing with, or that swamp the others: flagged, and the task still passes.
+TEST(BringYourOwnRobot, CheckWarnsOfConstantAndUnscaledFeatures) {
+  const std::string dir = ::testing::TempDir();
+  std::ofstream(dir + "/lint.xml") << R"(<mujoco><worldbody><body name="base" pos="0 0 1"><geom size="0.1"/></body>
+      <body name="wheel"><joint name="spin" type="hinge" axis="0 0 1" damping="0.001"/>
+        <geom type="cylinder" size="0.2 0.05" mass="0.01"/></body></worldbody>
+      <actuator><motor name="m" joint="spin" gear="50"/></actuator></mujoco>)";
+  const std::string yaml = dir + "/lint.yaml";
+  std::ofstream(yaml) << "name: lint\nmodel_file: lint.xml\nfeatures:\n  - {type: qvel}\n  - {type: body_z, names: [base]}\n"
+                         "  - {type: ctrl}\n";
+  RunResult r = run_command(kTask + " check " + yaml);
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("warning: features constant over the random steps (they cannot tell states apart): body_z:base\n"),
+            std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("beyond +-100 over the random steps"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("qvel:spin ("), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("ctrl:m"), r.output.rfind("ctrl:m")) << "the actions vary and stay in [-1, 1]: not flagged";
+  // clipped, the velocity is no longer flagged
+  std::ofstream(yaml) << "name: lint\nmodel_file: lint.xml\nfeatures:\n  - {type: qvel, clip: 10}\n  - {type: ctrl}\n";
+  r = run_command(kTask + " check " + yaml);
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(r.output.find("warning:"), std::string::npos) << r.output;
+}
+
 // A model from elsewhere as it comes (Debian's muscle arm, libmujoco-samples): each actuator's tendon and muscle
 // named, the muscles' activations as features, a task without a reward.
 TEST(BringYourOwnRobot, CheckShowsAMuscleModelsTendonsAndActivations) {
