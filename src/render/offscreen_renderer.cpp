@@ -219,17 +219,26 @@ bool write_learning_curve(const std::string& dir, std::string* why) {
   return false;
 }
 
-void write_clip(const std::vector<Image>& frames, double fps, const std::string& path) {
-  if (frames.empty()) throw std::invalid_argument("clip '" + path + "': no frames");
+namespace {
+// ffmpeg's output options for a clip at `path`, by its extension; nullptr for a format write_clip does not write.
+const char* clip_codec(const std::string& path) {
   const auto dot = path.rfind('.');
   const std::string ext = dot == std::string::npos ? "" : path.substr(dot);
-  std::string codec;
-  if (ext == ".gif")
-    codec = "-filter_complex \"split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse\" -loop 0";
-  else if (ext == ".mp4")
-    codec = "-c:v libx264 -pix_fmt yuv420p -preset veryfast -crf 23 -movflags +faststart";
-  else
-    throw std::invalid_argument("clip '" + path + "': unknown format '" + ext + "' (.gif or .mp4)");
+  if (ext == ".gif") return "-filter_complex \"split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse\" -loop 0";
+  if (ext == ".mp4") return "-c:v libx264 -pix_fmt yuv420p -preset veryfast -crf 23 -movflags +faststart";
+  return nullptr;
+}
+}  // namespace
+
+bool clip_format_known(const std::string& path) { return clip_codec(path) != nullptr; }
+
+void write_clip(const std::vector<Image>& frames, double fps, const std::string& path) {
+  if (frames.empty()) throw std::invalid_argument("clip '" + path + "': no frames");
+  const char* codec_options = clip_codec(path);
+  if (!codec_options) throw std::invalid_argument("clip '" + path + "': unknown format (.gif or .mp4)");
+  const std::string codec = codec_options;
+  const auto dot = path.rfind('.');  // a known format has its extension
+  const std::string ext = path.substr(dot);
   {
     const auto slash = path.rfind('/');
     const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash ? slash : 1);

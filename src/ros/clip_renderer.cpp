@@ -35,7 +35,7 @@ ClipRenderer::ClipRenderer(ros::NodeHandle nh, ros::NodeHandle pnh) : pnh_(pnh) 
     throw std::invalid_argument("parameter " + pnh.getNamespace() + "/" + what.substr(what.find('.') + 1));
   }
   format_ = param_or<std::string>(pnh, "format", "gif");
-  if (format_ != "gif" && format_ != "mp4")
+  if (!hsbc::clip_format_known("clip." + format_))
     throw std::invalid_argument("parameter " + pnh.resolveName("format") + ": '" + format_ + "' (gif or mp4)");
   dir_ = param_or<std::string>(pnh, "clip_dir", "/tmp/hsbc_clips");
   hsbc::Session::make_output_dir(dir_);

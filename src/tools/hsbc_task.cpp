@@ -184,10 +184,7 @@ int main(int argc, char** argv) {
         if (steps < 0) throw std::invalid_argument("negative");
       } else if (a == "--clip" && i + 1 < argc) {
         clip = argv[++i];
-        const auto ends = [&](const std::string& e) {
-          return clip.size() > e.size() && clip.compare(clip.size() - e.size(), e.size(), e) == 0;
-        };
-        if (!ends(".gif") && !ends(".mp4")) {
+        if (!hsbc::clip_format_known(clip)) {
           std::cerr << "hsbc_task: --clip needs a .gif or .mp4 file, not '" << clip << "'\n";
           return 2;
         }

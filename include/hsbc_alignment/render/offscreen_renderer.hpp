@@ -71,6 +71,8 @@ bool write_learning_curve(const std::string& dir, std::string* why = nullptr);
 /// encoded by ffmpeg (Debian's). The file appears complete or not at all (written aside, then renamed). Throws
 /// std::runtime_error with ffmpeg's message when encoding fails, std::invalid_argument for an unknown extension.
 void write_clip(const std::vector<Image>& frames, double fps, const std::string& path);
+/// Whether write_clip writes a clip at `path`: its extension is .gif or .mp4.
+bool clip_format_known(const std::string& path);
 
 /// Writes one image as a binary PPM (P6), e.g. a clip's poster frame.
 void write_ppm(const Image& img, const std::string& path);
