@@ -120,52 +120,54 @@ std::string init_task(const std::string& model_path, const std::string& model_re
     y << "# camera: {elevation: -90}   # people's clips; left out, the model is framed as MuJoCo's viewer opens it\n";
   return y.str();
 }
+// hsbc_task init MODEL [--name NAME] [--out FILE]
+int run_init(int argc, char** argv) {
+  std::string name, out;
+  for (int i = 3; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--name" && i + 1 < argc) {
+      name = argv[++i];
+    } else if (a == "--out" && i + 1 < argc) {
+      out = argv[++i];
+    } else {
+      std::cerr << "hsbc_task: unexpected argument '" << a << "'\n";
+      usage();
+      return 2;
+    }
+  }
+  namespace fs = std::filesystem;
+  const fs::path model = fs::absolute(argv[2]).lexically_normal();
+  if (name.empty()) name = model.stem().string();
+  std::string ref = model.string();
+  if (!out.empty()) {  // relative to the file when the two share a folder below the root (a project moved whole)
+    const fs::path dir = fs::absolute(out).parent_path().lexically_normal();
+    const fs::path rel = model.lexically_relative(dir);
+    int up = 0, depth = 0;
+    for (const auto& part : rel) up += part == ".." ? 1 : 0;
+    for (const auto& part : dir.relative_path()) depth += part.empty() ? 0 : 1;
+    if (!rel.empty() && up < depth) ref = rel.string();
+  }
+  try {
+    const std::string text = init_task(model.string(), ref, name);
+    if (out.empty()) {
+      std::cout << text;
+    } else {
+      if (fs::exists(out)) throw std::invalid_argument("'" + out + "' exists: not overwritten");
+      std::ofstream f(out);
+      f << text;
+      if (!f) throw std::runtime_error("cannot write '" + out + "'");
+      std::cout << "wrote " << out << ": check it with hsbc_task check " << out << "\n";
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hsbc_task: error: " << e.what() << "\n";
+    return 1;
+  }
+}
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc >= 3 && std::string(argv[1]) == "init") {
-    std::string name, out;
-    for (int i = 3; i < argc; ++i) {
-      const std::string a = argv[i];
-      if (a == "--name" && i + 1 < argc) {
-        name = argv[++i];
-      } else if (a == "--out" && i + 1 < argc) {
-        out = argv[++i];
-      } else {
-        std::cerr << "hsbc_task: unexpected argument '" << a << "'\n";
-        usage();
-        return 2;
-      }
-    }
-    namespace fs = std::filesystem;
-    const fs::path model = fs::absolute(argv[2]).lexically_normal();
-    if (name.empty()) name = model.stem().string();
-    std::string ref = model.string();
-    if (!out.empty()) {  // relative to the file when the two share a folder below the root (a project moved whole)
-      const fs::path dir = fs::absolute(out).parent_path().lexically_normal();
-      const fs::path rel = model.lexically_relative(dir);
-      int up = 0, depth = 0;
-      for (const auto& part : rel) up += part == ".." ? 1 : 0;
-      for (const auto& part : dir.relative_path()) depth += part.empty() ? 0 : 1;
-      if (!rel.empty() && up < depth) ref = rel.string();
-    }
-    try {
-      const std::string text = init_task(model.string(), ref, name);
-      if (out.empty()) {
-        std::cout << text;
-      } else {
-        if (fs::exists(out)) throw std::invalid_argument("'" + out + "' exists: not overwritten");
-        std::ofstream f(out);
-        f << text;
-        if (!f) throw std::runtime_error("cannot write '" + out + "'");
-        std::cout << "wrote " << out << ": check it with hsbc_task check " << out << "\n";
-      }
-      return 0;
-    } catch (const std::exception& e) {
-      std::cerr << "hsbc_task: error: " << e.what() << "\n";
-      return 1;
-    }
-  }
+  if (argc >= 3 && std::string(argv[1]) == "init") return run_init(argc, argv);
   if (argc < 3 || std::string(argv[1]) != "check") {
     usage();
     return argc >= 2 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") ? 0 : 2;
