@@ -195,6 +195,7 @@ TaskSpec task_from_node(const YAML::Node& root, const Source& file) {
     fr.get("names", f.names);
     fr.get("exclude", f.exclude);
     fr.get("clip", f.clip);
+    fr.get("scale", f.scale);
     fr.finish();
     t.features.push_back(f);
   }

@@ -42,6 +42,8 @@ std::string task_fingerprint(const Task& task) {
   f.pod(s.settle_steps);
   for (const auto& n : task.feature_names()) f.str(n);
   for (const auto& fs : s.features) f.pod(fs.clip);
+  for (size_t i = 0; i < s.features.size(); ++i)  // only scales other than 1: earlier checkpoints stay valid
+    if (s.features[i].scale != 1.0) f.pod(i), f.pod(s.features[i].scale);
   f.str(s.true_reward);
   if (!s.true_reward_expression.empty()) {  // a declared reward: its expression, short names and constants
     f.str(s.true_reward_expression.expression);

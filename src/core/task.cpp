@@ -139,6 +139,7 @@ void TaskSpec::validate() const {
     if (!(f.clip >= 0.0) || !std::isfinite(f.clip)) bad(field + ".clip", "must be finite and >= 0 (0 = no clipping)");
     if (f.clip > 0 && f.type != "qvel" && f.type != "body_vel" && f.type != "sensor")
       bad(field + ".clip", "only qvel, body_vel and sensor features are clipped, not '" + f.type + "'");
+    if (!(f.scale > 0.0) || !std::isfinite(f.scale)) bad(field + ".scale", "must be finite and > 0 (1 = as they are)");
     if (!f.exclude.empty() && f.type != "qpos" && f.type != "qvel")
       bad(field + ".exclude", "only qpos and qvel features take exclude, not '" + f.type + "'");
     std::set<std::string> seen;
@@ -222,6 +223,7 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
     const std::string field = "task.features[" + std::to_string(i) + "].names";
     Feature c;
     c.clip = f.clip;
+    c.scale = f.scale;
     if (f.type == "qpos" || f.type == "qvel") {
       const bool pos = f.type == "qpos";
       c.kind = pos ? kQpos : kQvel;
@@ -381,52 +383,44 @@ void Task::reset(mjData* d, Rng& rng) const {
 
 void Task::features(const mjData* d, const double* u, float* out) const {
   int o = 0;
-  auto copy_clipped = [&](const mjtNum* src, const Feature& c) {
-    for (int a : c.idx) {
-      double v = src[a];
-      if (c.clip > 0) v = std::clamp(v, -c.clip, c.clip);
-      out[o++] = static_cast<float>(v);
-    }
-  };
   for (const auto& c : compiled_) {
+    // scale 1 leaves every value bit for bit as it is
+    auto put = [&](double v) { out[o++] = static_cast<float>(v * c.scale); };
+    auto put_clipped = [&](double v) { put(c.clip > 0 ? std::clamp(v, -c.clip, c.clip) : v); };
     switch (c.kind) {
       case kQpos:
-        for (int a : c.idx) out[o++] = static_cast<float>(d->qpos[a]);
+        for (int a : c.idx) put(d->qpos[a]);
         break;
       case kQvel:
-        copy_clipped(d->qvel, c);
+        for (int a : c.idx) put_clipped(d->qvel[a]);
         break;
       case kSinCos:
         for (int a : c.idx) {
-          out[o++] = static_cast<float>(std::sin(d->qpos[a]));
-          out[o++] = static_cast<float>(std::cos(d->qpos[a]));
+          put(std::sin(d->qpos[a]));
+          put(std::cos(d->qpos[a]));
         }
         break;
       case kCtrl:
-        for (int a : c.idx) out[o++] = static_cast<float>(u[a]);
+        for (int a : c.idx) put(u[a]);
         break;
       case kAct:
-        for (int a : c.idx) out[o++] = static_cast<float>(d->act[a]);
+        for (int a : c.idx) put(d->act[a]);
         break;
       case kBodyZ:
-        for (int b : c.idx) out[o++] = static_cast<float>(d->xipos[3 * b + 2]);
+        for (int b : c.idx) put(d->xipos[3 * b + 2]);
         break;
       case kBodyVel:
         for (int b : c.idx) {
           mjtNum vel[6];
           mj_objectVelocity(model_.get(), d, mjOBJ_BODY, b, vel, 0);
-          for (int k = 0; k < 3; ++k) {
-            double v = vel[3 + k];
-            if (c.clip > 0) v = std::clamp(v, -c.clip, c.clip);
-            out[o++] = static_cast<float>(v);
-          }
+          for (int k = 0; k < 3; ++k) put_clipped(vel[3 + k]);
         }
         break;
       case kBodyUpright:
-        for (int b : c.idx) out[o++] = static_cast<float>(d->xmat[9 * b + 8]);
+        for (int b : c.idx) put(d->xmat[9 * b + 8]);
         break;
       case kSensor:
-        copy_clipped(d->sensordata, c);
+        for (int a : c.idx) put_clipped(d->sensordata[a]);
         break;
     }
   }

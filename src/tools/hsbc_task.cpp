@@ -362,7 +362,7 @@ int main(int argc, char** argv) {
                     constant.c_str());
       if (!large.empty())
         std::printf("warning: features beyond +-%g over the random steps (the reward networks take them unscaled: "
-                    "clip or rescale them): %s\n", kLargeFeature, large.c_str());
+                    "clip them or give them a scale): %s\n", kLargeFeature, large.c_str());
     }
     if (!write_states()) return 1;
     std::printf("ok: task '%s' is ready%s\n", spec.name.c_str(),

@@ -125,6 +125,15 @@ TEST(BringYourOwnRobot, CheckWarnsOfConstantAndUnscaledFeatures) {
   r = run_command(kTask + " check " + yaml);
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(r.output.find("warning:"), std::string::npos) << r.output;
+  // or scaled down to the others' size, likewise; a scale that is no number > 0 is refused, naming the entry
+  std::ofstream(yaml) << "name: lint\nmodel_file: lint.xml\nfeatures:\n  - {type: ctrl}\n  - {type: qvel, scale: 0.01}\n";
+  r = run_command(kTask + " check " + yaml);
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(r.output.find("warning:"), std::string::npos) << r.output;
+  std::ofstream(yaml) << "name: lint\nmodel_file: lint.xml\nfeatures:\n  - {type: ctrl}\n  - {type: qvel, scale: 0}\n";
+  r = run_command(kTask + " check " + yaml);
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("task.features[1].scale: must be finite and > 0"), std::string::npos) << r.output;
 }
 
 // A model from elsewhere as it comes (Debian's muscle arm, libmujoco-samples): each actuator's tendon and muscle

@@ -96,6 +96,10 @@ TEST(Task, FingerprintTellsTasksApart) {
   s.features.pop_back();
   EXPECT_NE(task_fingerprint(Task(s)), f) << "features";
   s = base;
+  s.features[0].scale = 0.5;
+  EXPECT_NE(task_fingerprint(Task(s)), f) << "a feature's scale";
+  s = base;
+  s.features[0].scale = 1.0;  // the default, said: the task of earlier checkpoints
   s.train_length = 77;  // a session setting, sent with each request: not part of the task's identity
   EXPECT_EQ(task_fingerprint(Task(s)), f);
   EXPECT_NE(task_fingerprint(Task(spec("walker"))), f);
@@ -134,6 +138,25 @@ TEST(Task, WalkerFeaturesAndReward) {
   EXPECT_FLOAT_EQ(f[8 + 3], 10.0f);  // clipped to +-10
   d->qvel[vx] = -0.5;
   EXPECT_NEAR(t.true_reward(d.get(), u.data()), 0.0, 1e-12);
+
+  // a scale multiplies its group's values after the clip, and only its group's
+  TaskSpec scaled = spec("walker");
+  ASSERT_EQ(scaled.features[1].type, "qvel");
+  scaled.features[1].scale = 0.1;
+  Task ts(scaled);
+  std::vector<float> g(23);
+  d->qvel[vx] = 1.5;
+  d->qvel[4] = -2.5;
+  mj_forward(t.model(), d.get());
+  t.features(d.get(), u.data(), f.data());
+  ts.features(d.get(), u.data(), g.data());
+  for (int i = 0; i < 23; ++i) {
+    const bool velocity = i >= 8 && i < 17;
+    EXPECT_FLOAT_EQ(g[i], velocity ? static_cast<float>(0.1 * f[i]) : f[i]) << ts.feature_names()[i];
+  }
+  EXPECT_FLOAT_EQ(g[8 + 3], 1.0f);   // 50 clipped to 10, then scaled
+  EXPECT_FLOAT_EQ(g[8 + 4], -0.25f);
+  EXPECT_EQ(ts.feature_names(), t.feature_names());
 }
 
 TEST(Task, HumanoidFromDebianSamples) {
@@ -200,6 +223,12 @@ TEST(Task, BadFeaturesNameTheField) {
   s.features[0].names = {"slider[0:3]"};
   msg = hsbc_test::refusal(s);
   EXPECT_NE(msg.find("out of range"), std::string::npos) << msg;
+  for (double scale : {0.0, -0.1, HUGE_VAL, std::nan("")}) {
+    s = spec("cartpole");
+    s.features[2].scale = scale;
+    msg = hsbc_test::refusal(s);
+    EXPECT_EQ(msg.rfind("task.features[2].scale: must be finite and > 0", 0), 0u) << msg;
+  }
   s = spec("cartpole");
   s.true_reward = "no_such_reward";
   msg = hsbc_test::refusal(s);

@@ -27,11 +27,15 @@ namespace hsbc {
 ///   body_upright  z-z entry of the bodies' rotation matrices (1 when upright)
 ///   sensor    the values of the model's sensors in `names` (all sensors when empty; "sensor[a:b]" picks values),
 ///             clipped when clip > 0; position- and velocity-stage sensors only (features are taken after mj_step1)
+/// Every group's values are multiplied by `scale` (after clipping): the reward networks take features as they are,
+/// so a group of much larger values than the rest (joint velocities in rad/s beside heights in m) is brought to
+/// their size by a scale below 1.
 struct FeatureSpec {
   std::string type;
   std::vector<std::string> names;
   std::vector<std::string> exclude;
   double clip = 0.0;
+  double scale = 1.0;
 };
 
 /// One start-state assignment: qpos coordinates of a joint (all its coordinates, in order).
@@ -177,6 +181,7 @@ class Task {
     int kind;
     std::vector<int> idx;  // qpos/qvel addresses, body ids, actuator ids, act and sensordata addresses
     double clip;
+    double scale;
   };
   TaskSpec spec_;
   ModelPtr model_;
