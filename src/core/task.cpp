@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <numeric>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -329,6 +330,8 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
     }
     if (c.idx.empty()) bad(field, "feature group '" + f.type + "' selects nothing");
     compiled_.push_back(std::move(c));
+    const int before = std::accumulate(feature_entry_sizes_.begin(), feature_entry_sizes_.end(), 0);
+    feature_entry_sizes_.push_back(static_cast<int>(feature_names_.size()) - before);
   }
   feature_dim_ = static_cast<int>(feature_names_.size());
 

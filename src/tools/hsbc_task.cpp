@@ -348,7 +348,18 @@ int main(int argc, char** argv) {
       std::printf("random actions (seed %llu): %d control steps, stable", static_cast<unsigned long long>(seed), steps);
       if (task.has_true_reward()) std::printf("; reward min %.4g, mean %.4g, max %.4g", lo, sum / steps, hi);
       std::printf("\n");
-      // Features worth a second look: the reward networks take them as they are (no scaling).
+      // Each entry's size over the steps, the figure a scale is chosen by (entries of very different sizes: the
+      // reward networks take features as they are).
+      std::printf("features over the random steps, each entry's largest |value|:");
+      size_t at = 0;
+      const auto& sizes = task.feature_entry_sizes();
+      for (size_t e = 0; e < sizes.size(); ++e) {
+        float big = 0;
+        for (int k = 0; k < sizes[e]; ++k, ++at) big = std::max({big, std::abs(flo[at]), std::abs(fhi[at])});
+        std::printf("%s [%zu] %s %.3g", e ? "," : "", e, spec.features[e].type.c_str(), big);
+      }
+      std::printf("\n");
+      // Features worth a second look.
       std::string constant, large;
       for (size_t i = 0; i < f.size(); ++i) {
         if (fhi[i] - flo[i] <= 1e-6f * std::max(1.f, std::abs(fhi[i]))) constant += (constant.empty() ? "" : ", ") + names[i];

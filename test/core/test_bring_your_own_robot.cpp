@@ -119,6 +119,8 @@ TEST(BringYourOwnRobot, CheckWarnsOfConstantAndUnscaledFeatures) {
             std::string::npos) << r.output;
   EXPECT_NE(r.output.find("beyond +-100 over the random steps"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("qvel:spin ("), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("each entry's largest |value|: [0] qvel "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(", [1] body_z 1, [2] ctrl "), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("ctrl:m"), r.output.rfind("ctrl:m")) << "the actions vary and stay in [-1, 1]: not flagged";
   // clipped, the velocity is no longer flagged
   std::ofstream(yaml) << "name: lint\nmodel_file: lint.xml\nfeatures:\n  - {type: qvel, clip: 10}\n  - {type: ctrl}\n";

@@ -160,6 +160,8 @@ class Task {
   /// The declared ground-truth reward, when the task file declares one (nullptr otherwise).
   const RewardExpression* declared_reward() const { return declared_reward_.get(); }
   std::vector<std::string> feature_names() const { return feature_names_; }
+  /// How many features each entry of spec().features gives, in order (they follow one another in features()).
+  const std::vector<int>& feature_entry_sizes() const { return feature_entry_sizes_; }
 
   DataPtr make_data() const;
   /// Draws a start state (qpos overrides + noise, settle steps) into d, then mj_forward.
@@ -187,6 +189,7 @@ class Task {
   ModelPtr model_;
   std::vector<Feature> compiled_;
   std::vector<std::string> feature_names_;
+  std::vector<int> feature_entry_sizes_;
   std::vector<double> ctrl_lo_, ctrl_hi_;
   int feature_dim_ = 0;
   TrueRewardFn true_reward_;
