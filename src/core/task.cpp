@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
-#include <numeric>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -222,6 +221,7 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
   for (size_t i = 0; i < spec_.features.size(); ++i) {
     const auto& f = spec_.features[i];
     const std::string field = "task.features[" + std::to_string(i) + "].names";
+    const size_t first = feature_names_.size();  // this entry's first feature
     Feature c;
     c.clip = f.clip;
     c.scale = f.scale;
@@ -330,8 +330,7 @@ Task::Task(const TaskSpec& spec) : spec_(spec) {
     }
     if (c.idx.empty()) bad(field, "feature group '" + f.type + "' selects nothing");
     compiled_.push_back(std::move(c));
-    const int before = std::accumulate(feature_entry_sizes_.begin(), feature_entry_sizes_.end(), 0);
-    feature_entry_sizes_.push_back(static_cast<int>(feature_names_.size()) - before);
+    feature_entry_sizes_.push_back(static_cast<int>(feature_names_.size() - first));
   }
   feature_dim_ = static_cast<int>(feature_names_.size());
 
