@@ -372,7 +372,7 @@ int main(int argc, char** argv) {
         std::printf("warning: features constant over the random steps (they cannot tell states apart): %s\n",
                     constant.c_str());
       if (!large.empty())
-        std::printf("warning: features beyond +-%g over the random steps (the reward networks take them unscaled: "
+        std::printf("warning: features beyond +-%g over the random steps (the reward networks take them as they are: "
                     "clip them or give them a scale): %s\n", kLargeFeature, large.c_str());
     }
     if (!write_states()) return 1;
