@@ -257,6 +257,14 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task) {
   return s;
 }
 
+namespace {
+int rounds_in(const Settings& s) {  // the checkpoint's rounds (check_compatible has read the settings)
+  for (const auto& kv : s)
+    if (kv.first == "rounds") return std::stoi(kv.second);
+  return -1;
+}
+}  // namespace
+
 bool is_evaluation_setting(const std::string& key) {
   return key.rfind("task.eval_mppi.", 0) == 0 || key == "task.eval_length" || key == "eval_rollouts" ||
          key == "eval_oracle";
@@ -264,6 +272,7 @@ bool is_evaluation_setting(const std::string& key) {
 
 std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now) {
   std::string diff, eval_diff;
+  int rounds_now = -1;
   auto find = [](const Settings& s, const std::string& k) -> const std::string* {
     for (const auto& kv : s)
       if (kv.first == k) return &kv.second;
@@ -273,7 +282,12 @@ std::string check_compatible(const SessionCheckpoint& c, const Settings& now, co
     const std::string* was = find(c.settings, kv.first);
     if (!was)
       diff += "; " + kv.first + ": not in the checkpoint, " + kv.second + " now";
-    else if (*was != kv.second && is_evaluation_setting(kv.first))
+    else if (kv.first == "rounds" && *was != kv.second) {
+      // the session's length may change: more rounds go on, as many as are done end it there
+      if (was->empty() || was->find_first_not_of("0123456789") != std::string::npos || was->size() > 9)
+        refuse("malformed: rounds '" + *was + "' in the checkpoint");
+      rounds_now = std::stoi(kv.second);
+    } else if (*was != kv.second && is_evaluation_setting(kv.first))
       eval_diff += "; " + kv.first + ": " + *was + " -> " + kv.second;
     else if (*was != kv.second)
       diff += "; " + kv.first + ": " + *was + " in the checkpoint, " + kv.second + " now";
@@ -282,6 +296,10 @@ std::string check_compatible(const SessionCheckpoint& c, const Settings& now, co
     if (!find(now, kv.first)) diff += "; " + kv.first + ": " + kv.second + " in the checkpoint, unknown now";
   if (!diff.empty()) refuse("a checkpoint of other settings (" + diff.substr(2) + ")");
   if (c.build != build_now) refuse("a checkpoint of another build (" + c.build + "; this build: " + build_now + ")");
+  if (rounds_now >= 0 && rounds_now < c.round)
+    refuse("rounds: " + std::to_string(rounds_now) + ", but the checkpoint has done " + std::to_string(c.round) +
+           " rounds: give rounds >= " + std::to_string(c.round) + " (rounds=" + std::to_string(c.round) +
+           " evaluates the session where it is)");
   return eval_diff.empty() ? eval_diff : eval_diff.substr(2);
 }
 
@@ -487,10 +505,26 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   for (const auto& l : c.labels) labels += labels_csv_row(l) + "\n";
   rewrite("rounds.csv", rounds, s->csv_);
   rewrite("labels.csv", labels, s->labels_csv_);
+  std::string length;  // the session's length, when it changed
+  const int rounds_was = rounds_in(c.settings);
+  if (rounds_was != cfg.rounds) {
+    length = "; rounds: " + std::to_string(rounds_was) + " -> " + std::to_string(cfg.rounds) +
+             (cfg.rounds == c.round ? " (it ends here: the final evaluation follows)"
+                                    : " (it goes on to round " + std::to_string(cfg.rounds) + ")");
+    // a finished session taken further: its summary describes where it ended before; kept under another name
+    const std::string summary = cfg.output_dir + "/summary.json";
+    const std::string kept = cfg.output_dir + "/summary.round" + std::to_string(c.round) + ".json";
+    struct stat ss;
+    if (cfg.rounds > c.round && ::stat(summary.c_str(), &ss) == 0) {
+      if (std::rename(summary.c_str(), kept.c_str()) != 0)
+        throw std::runtime_error("resume: cannot move '" + summary + "' to '" + kept + "'");
+      length += "; its summary after round " + std::to_string(c.round) + " kept as " + kept;
+    }
+  }
   if (note)
     *note = "resumed from '" + path + "' after round " + std::to_string(c.round) + " (" + std::to_string(c.labels.size()) +
-            " labels)" + (eval_changed.empty() ? "" : "; evaluation settings changed (" + eval_changed +
-                                                         "): evaluations from now on use the new ones");
+            " labels)" + length + (eval_changed.empty() ? "" : "; evaluation settings changed (" + eval_changed +
+                                                                  "): evaluations from now on use the new ones");
   return s;
 }
 

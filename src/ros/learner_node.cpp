@@ -83,7 +83,15 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       std::ifstream in(settings_path);
       std::stringstream before;
       before << in.rdbuf();
-      if (in && before.str() != settings.str())
+      // rounds may change (the core checks it against the rounds done): more go on, as many as done end it there
+      auto but_rounds = [](const std::string& text) {
+        std::istringstream is(text);
+        std::string out;
+        for (std::string line; std::getline(is, line);)
+          if (line.rfind("rounds=", 0) != 0) out += line + "\n";
+        return out;
+      };
+      if (in && but_rounds(before.str()) != but_rounds(settings.str()))
         throw std::invalid_argument("~resume: the settings differ from the session's: start it again with the launch "
                                     "arguments it was started with (task:=, teacher:=, args:=, ...) and resume:=true; "
                                     "the session's (" + settings_path + "):\n" + before.str() + "now:\n" + settings.str());

@@ -1,7 +1,8 @@
 // Exact checkpoints, without ROS: a session stopped after a round and resumed from its checkpoint (once or twice)
 // ends bit for bit as the uninterrupted one (ensemble, labels, rounds.csv but its timing columns, labels.csv,
 // summary.json but its wall time); a checkpoint of other settings, another version or build, every truncation and
-// random byte flips of a real checkpoint are refused with the reason, changing no file; recorded answers
+// random byte flips of a real checkpoint are refused with the reason, changing no file; another `rounds` lengthens or
+// ends the session as one of that length; recorded answers
 // (RecordedAnswers) and replayed rounds (recorded_rounds) rebuild a session exactly; hsbc_session stops
 // (stop_after), resumes (resume=true) and refuses like the core.
 #include <gtest/gtest.h>
@@ -235,6 +236,55 @@ TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
   // a setting of the learning is still refused
   expect_refused(small(a.output_dir, {"rounds=3", "task_overrides.eval_length=40", "hsbc.kappa=4"}),
                  "hsbc.kappa: 3 in the checkpoint, 4 now", "another kappa beside another evaluation");
+}
+
+// No round depends on how many follow it, so the session's length may change on resume: a finished session taken
+// further ends as one run with the longer count from the start, bit for bit (its earlier summary kept beside it);
+// one stopped early and resumed with the rounds it has done is evaluated there, as a session of that length; fewer
+// rounds than done are refused, and another setting beside the new length still is.
+TEST(Checkpoint, RoundsMayChangeOnResume) {
+  const SessionConfig a = small(tmpdir("len_a"), {"rounds=3", "eval_every=2"});
+  {
+    Session s(a);
+    s.run();
+  }
+  const std::string summary3 = slurp(a.output_dir + "/summary.json");
+  std::string note;
+  {
+    auto s = Session::resume(small(a.output_dir, {"rounds=5", "eval_every=2"}), &note);
+    EXPECT_EQ(s->rounds_done(), 3);
+    EXPECT_NE(note.find("rounds: 3 -> 5 (it goes on to round 5)"), std::string::npos) << note;
+    EXPECT_NE(note.find("summary.round3.json"), std::string::npos) << note;
+    EXPECT_EQ(slurp(a.output_dir + "/summary.round3.json"), summary3);
+    s->run();
+  }
+  const SessionConfig b = small(tmpdir("len_b"), {"rounds=5", "eval_every=2"});
+  {
+    Session s(b);
+    s.run();
+  }
+  expect_same_session(a.output_dir, b.output_dir);  // evaluated after rounds 2 and 4 in both
+  EXPECT_NE(slurp(a.output_dir + "/summary.json").find("\"rounds\": 5,"), std::string::npos);
+
+  // planned for 5, stopped after 3, ended there: the session of 3 rounds above, evaluated where it is
+  const SessionConfig c = small(tmpdir("len_c"), {"rounds=5", "eval_every=2"});
+  {
+    Session s(c);
+    while (s.rounds_done() < 3) s.run_round();
+  }
+  {
+    auto s = Session::resume(small(c.output_dir, {"rounds=3", "eval_every=2"}), &note);
+    EXPECT_NE(note.find("rounds: 5 -> 3 (it ends here: the final evaluation follows)"), std::string::npos) << note;
+    s->run();
+  }
+  EXPECT_EQ(untimed_summary(slurp(c.output_dir + "/summary.json")), untimed_summary(summary3));
+  EXPECT_FALSE(std::ifstream(c.output_dir + "/summary.round3.json").good()) << "nothing to keep: it had not ended";
+
+  expect_refused(small(c.output_dir, {"rounds=2", "eval_every=2"}),
+                 "rounds: 2, but the checkpoint has done 3 rounds: give rounds >= 3 (rounds=3 evaluates the session "
+                 "where it is)", "fewer rounds than done");
+  expect_refused(small(c.output_dir, {"rounds=8", "eval_every=2", "seed=8"}), "seed: 7 in the checkpoint, 8 now",
+                 "another seed beside another length");
 }
 
 TEST(Checkpoint, EveryTruncationIsRefused) {

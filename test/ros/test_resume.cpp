@@ -2,7 +2,8 @@
 // again with resume: it continues from the checkpoint of the last completed round (its first round planned is the
 // one after it: no round is run again), no answered label is lost or asked twice (the dataset has no gap and no
 // duplicate), and the session ends as the uninterrupted ROS-free session does, bit for bit (ensemble, labels.csv,
-// rounds.csv but its timing columns, summary.json but its wall time).
+// rounds.csv but its timing columns, summary.json but its wall time). Resumed again with more rounds, the finished
+// session goes on to them (its earlier summary kept); another seed beside them is refused.
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <signal.h>
@@ -163,6 +164,23 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
     ref_params.insert(ref_params.end(), ref.learner().ensemble().params(m),
                       ref.learner().ensemble().params(m) + ref.learner().ensemble().num_params());
   EXPECT_EQ(ens.params, ref_params) << "the resumed session ends where the uninterrupted one does";
+
+  // the finished session taken two rounds further: another rounds is the one change of args a resume accepts
+  const size_t at = args.find("rounds=6");
+  ASSERT_NE(at, std::string::npos) << args;
+  std::string longer = args;
+  longer.replace(at, 8, "rounds=8");
+  pid = start_learner(dir, longer + " seed=8", true);
+  waitpid(pid, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "another seed beside another rounds must be refused";
+  last = hsbc_alignment::LearningStatus();
+  pid = start_learner(dir, longer, true);
+  ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
+  waitpid(pid, &st, 0);
+  ASSERT_EQ(last.state, "done") << last.message;
+  EXPECT_EQ(last.round, 8);
+  EXPECT_EQ(slurp(dir + "/summary.round6.json"), js) << "the summary of the session's earlier end, kept";
+  EXPECT_NE(slurp(dir + "/summary.json").find("\"rounds\": 8,"), std::string::npos);
 }
 
 int main(int argc, char** argv) {

@@ -74,7 +74,9 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task);
 /// ones is evaluated again with them).
 bool is_evaluation_setting(const std::string& key);
 /// Throws CheckpointError naming every setting that differs (and the build, if it differs), evaluation settings
-/// aside; returns the evaluation settings that differ ("key: was -> now; ..."), empty when none does.
+/// and `rounds` aside; returns the evaluation settings that differ ("key: was -> now; ..."), empty when none does.
+/// `rounds` may change (no round depends on how many follow it): more go on, as many as the checkpoint has done
+/// end the session there (its final evaluation next); fewer are refused.
 std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now);
 
 std::string encode_checkpoint(const SessionCheckpoint& c);

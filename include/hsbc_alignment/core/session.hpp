@@ -160,8 +160,11 @@ class Session {
   /// Continues the session in cfg.output_dir from its checkpoint (checkpoint.hpp), written after every round: no
   /// round is run again, and the session goes on as if never interrupted, bit for bit (rounds.csv and labels.csv
   /// are rewritten from the checkpoint, so they end as an uninterrupted session's). Without a checkpoint it starts
-  /// at round 0. A checkpoint of another format version, build or settings (all but threads and output_dir), or a
-  /// truncated or corrupted one is refused with a CheckpointError naming the reason, before any file is changed.
+  /// at round 0. A checkpoint of another format version, build or settings (all but threads, output_dir, the
+  /// evaluation's and rounds), or a truncated or corrupted one is refused with a CheckpointError naming the reason,
+  /// before any file is changed. Another `rounds` changes the session's length: more go on as the longer session
+  /// would have from the start (a finished session taken further keeps its summary.json as summary.roundR.json),
+  /// as many as done end it where it is (finish() evaluates it), fewer are refused.
   /// note (if given) says what was done, for the log.
   static std::unique_ptr<Session> resume(const SessionConfig& cfg, std::string* note = nullptr);
   /// Whether dir holds a session (a checkpoint, or a rounds.csv): a fresh one there is refused.
