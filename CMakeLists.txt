@@ -130,9 +130,11 @@ add_executable(hsbc_bench_render bench/bench_render.cpp)
 target_link_libraries(hsbc_bench_render hsbc_render hsbc_config)
 add_executable(hsbc_bench_oracle bench/bench_oracle.cpp)
 target_link_libraries(hsbc_bench_oracle hsbc_config)
+add_executable(hsbc_bench_labels bench/bench_labels.cpp)
+target_link_libraries(hsbc_bench_labels hsbc_core)
 
 install(TARGETS hsbc_core hsbc_config hsbc_render hsbc_ros hsbc_rviz hsbc_session hsbc_task hsbc_dataset preference_server synthetic_teacher learner planner clip_renderer query_markers
-  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs hsbc_bench_render
+  hsbc_bench_mppi hsbc_bench_train hsbc_bench_oracle hsbc_bench_prefs hsbc_bench_render hsbc_bench_labels
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
