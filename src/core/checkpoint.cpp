@@ -507,19 +507,19 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   rewrite("labels.csv", labels, s->labels_csv_);
   std::string length;  // the session's length, when it changed
   const int rounds_was = rounds_in(c.settings);
-  if (rounds_was != cfg.rounds) {
+  if (rounds_was != cfg.rounds)
     length = "; rounds: " + std::to_string(rounds_was) + " -> " + std::to_string(cfg.rounds) +
              (cfg.rounds == c.round ? " (it ends here: the final evaluation follows)"
                                     : " (it goes on to round " + std::to_string(cfg.rounds) + ")");
-    // a finished session taken further: its summary describes where it ended before; kept under another name
-    const std::string summary = cfg.output_dir + "/summary.json";
-    const std::string kept = cfg.output_dir + "/summary.round" + std::to_string(c.round) + ".json";
-    struct stat ss;
-    if (cfg.rounds > c.round && ::stat(summary.c_str(), &ss) == 0) {
-      if (std::rename(summary.c_str(), kept.c_str()) != 0)
-        throw std::runtime_error("resume: cannot move '" + summary + "' to '" + kept + "'");
-      length += "; its summary after round " + std::to_string(c.round) + " kept as " + kept;
-    }
+  // a session that ended (finish() wrote its summary) taken further: that summary describes its earlier end and is
+  // kept under another name, so that no summary.json stands beside a session still running
+  const std::string summary = cfg.output_dir + "/summary.json";
+  const std::string kept = cfg.output_dir + "/summary.round" + std::to_string(c.round) + ".json";
+  struct stat ss;
+  if (cfg.rounds > c.round && ::stat(summary.c_str(), &ss) == 0) {
+    if (std::rename(summary.c_str(), kept.c_str()) != 0)
+      throw std::runtime_error("resume: cannot move '" + summary + "' to '" + kept + "'");
+    length += "; its summary after round " + std::to_string(c.round) + " kept as " + kept;
   }
   if (note)
     *note = "resumed from '" + path + "' after round " + std::to_string(c.round) + " (" + std::to_string(c.labels.size()) +

@@ -240,8 +240,9 @@ TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
 
 // No round depends on how many follow it, so the session's length may change on resume: a finished session taken
 // further ends as one run with the longer count from the start, bit for bit (its earlier summary kept beside it);
-// one stopped early and resumed with the rounds it has done is evaluated there, as a session of that length; fewer
-// rounds than done are refused, and another setting beside the new length still is.
+// one stopped early and resumed with the rounds it has done is evaluated there, as a session of that length, and
+// taken on from there to the rounds first planned ends as the session of those; fewer rounds than done are refused,
+// and another setting beside the new length still is.
 TEST(Checkpoint, RoundsMayChangeOnResume) {
   const SessionConfig a = small(tmpdir("len_a"), {"rounds=3", "eval_every=2"});
   {
@@ -285,6 +286,13 @@ TEST(Checkpoint, RoundsMayChangeOnResume) {
                  "where it is)", "fewer rounds than done");
   expect_refused(small(c.output_dir, {"rounds=8", "eval_every=2", "seed=8"}), "seed: 7 in the checkpoint, 8 now",
                  "another seed beside another length");
+  {  // and then on to the 5 it was planned for (the checkpoint's own rounds): the early end's summary is kept
+    auto s = Session::resume(small(c.output_dir, {"rounds=5", "eval_every=2"}), &note);
+    EXPECT_NE(note.find("summary.round3.json"), std::string::npos) << note;
+    EXPECT_FALSE(std::ifstream(c.output_dir + "/summary.json").good()) << "a summary beside a running session";
+    s->run();
+  }
+  expect_same_session(c.output_dir, b.output_dir);
 }
 
 TEST(Checkpoint, EveryTruncationIsRefused) {

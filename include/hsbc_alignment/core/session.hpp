@@ -163,7 +163,7 @@ class Session {
   /// at round 0. A checkpoint of another format version, build or settings (all but threads, output_dir, the
   /// evaluation's and rounds), or a truncated or corrupted one is refused with a CheckpointError naming the reason,
   /// before any file is changed. Another `rounds` changes the session's length: more go on as the longer session
-  /// would have from the start (a finished session taken further keeps its summary.json as summary.roundR.json),
+  /// would have from the start (a session that has ended taken further keeps its summary.json as summary.roundR.json),
   /// as many as done end it where it is (finish() evaluates it), fewer are refused.
   /// note (if given) says what was done, for the log.
   static std::unique_ptr<Session> resume(const SessionConfig& cfg, std::string* note = nullptr);
