@@ -30,6 +30,7 @@
   <arg name="ttl" default="0"/>  <!-- seconds a query stays asked before it is asked again; 0: never -->
   <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
   <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
+  <arg name="resume_rounds" default="0"/>  <!-- with resume: the session's rounds set anew (as many as done: end it there); 0: its own -->
   <arg name="bag" default=""/>  <!-- also write the preference dataset (queries and answers) to this bag file -->
   <!-- a node that is killed or crashes is started again (scripts/respawn_node.py): the learner resumes from its
        checkpoint, the server reopens its dataset, the teacher takes its answer stream back; false: it stays dead -->
@@ -74,6 +75,7 @@
     <param name="session_dir" value="$(arg session_dir)"/>
     <param name="ttl" value="$(arg ttl)"/>
     <param name="resume" value="$(arg resume)"/>
+    <param name="resume_rounds" value="$(arg resume_rounds)"/>
     <param name="planners" value="$(arg planners)"/>
     <param name="args" value="$(arg session_args)"/>
   </node>

@@ -24,6 +24,7 @@
   <arg name="args" default=""/>
   <arg name="ttl" default="0"/>
   <arg name="resume" default="false"/>
+  <arg name="resume_rounds" default="0"/>  <!-- see learn.launch -->
   <arg name="respawn" default="true"/>  <!-- a killed node is started again (see learn.launch) -->
   <arg name="node_prefix" value="$(eval find('hsbc_alignment') + '/scripts/respawn_node.py' if respawn else '')"/>
   <arg name="clip_dir" default="$(arg session_dir)/clips"/>
@@ -48,6 +49,7 @@
     <arg name="args" value="$(arg args)"/>
     <arg name="ttl" value="$(arg ttl)"/>
     <arg name="resume" value="$(arg resume)"/>
+    <arg name="resume_rounds" value="$(arg resume_rounds)"/>
     <arg name="respawn" value="$(arg respawn)"/>
   </include>
 

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -257,22 +258,14 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task) {
   return s;
 }
 
-namespace {
-int rounds_in(const Settings& s) {  // the checkpoint's rounds (check_compatible has read the settings)
-  for (const auto& kv : s)
-    if (kv.first == "rounds") return std::stoi(kv.second);
-  return -1;
-}
-}  // namespace
-
 bool is_evaluation_setting(const std::string& key) {
   return key.rfind("task.eval_mppi.", 0) == 0 || key == "task.eval_length" || key == "eval_rollouts" ||
          key == "eval_oracle";
 }
 
-std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now) {
+std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now,
+                             bool rounds_may_differ) {
   std::string diff, eval_diff;
-  int rounds_now = -1;
   auto find = [](const Settings& s, const std::string& k) -> const std::string* {
     for (const auto& kv : s)
       if (kv.first == k) return &kv.second;
@@ -282,24 +275,18 @@ std::string check_compatible(const SessionCheckpoint& c, const Settings& now, co
     const std::string* was = find(c.settings, kv.first);
     if (!was)
       diff += "; " + kv.first + ": not in the checkpoint, " + kv.second + " now";
-    else if (kv.first == "rounds" && *was != kv.second) {
-      // the session's length may change: more rounds go on, as many as are done end it there
-      if (was->empty() || was->find_first_not_of("0123456789") != std::string::npos || was->size() > 9)
-        refuse("malformed: rounds '" + *was + "' in the checkpoint");
-      rounds_now = std::stoi(kv.second);
-    } else if (*was != kv.second && is_evaluation_setting(kv.first))
+    else if (kv.first == "rounds" && rounds_may_differ)
+      continue;  // the session's length is set anew (Session::resume's rounds)
+    else if (*was != kv.second && is_evaluation_setting(kv.first))
       eval_diff += "; " + kv.first + ": " + *was + " -> " + kv.second;
     else if (*was != kv.second)
-      diff += "; " + kv.first + ": " + *was + " in the checkpoint, " + kv.second + " now";
+      diff += "; " + kv.first + ": " + *was + " in the checkpoint, " + kv.second + " now" +
+              (kv.first == "rounds" ? ": resume_rounds=N sets a session's length anew" : "");
   }
   for (const auto& kv : c.settings)
     if (!find(now, kv.first)) diff += "; " + kv.first + ": " + kv.second + " in the checkpoint, unknown now";
   if (!diff.empty()) refuse("a checkpoint of other settings (" + diff.substr(2) + ")");
   if (c.build != build_now) refuse("a checkpoint of another build (" + c.build + "; this build: " + build_now + ")");
-  if (rounds_now >= 0 && rounds_now < c.round)
-    refuse("rounds: " + std::to_string(rounds_now) + ", but the checkpoint has done " + std::to_string(c.round) +
-           " rounds: give rounds >= " + std::to_string(c.round) + " (rounds=" + std::to_string(c.round) +
-           " evaluates the session where it is)");
   return eval_diff.empty() ? eval_diff : eval_diff.substr(2);
 }
 
@@ -464,13 +451,16 @@ bool Session::holds_session(const std::string& dir) {
   return csv && csv.peek() != std::ifstream::traits_type::eof();
 }
 
-std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* note) {
+std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* note, int rounds) {
   if (cfg.output_dir.empty()) throw std::invalid_argument("resume: needs an output_dir (the session's directory)");
+  if (rounds < 0) throw std::invalid_argument("resume_rounds: must be >= 0 (0: the session's own rounds)");
   const std::string path = checkpoint_path(cfg.output_dir);
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) {
     if (note) *note = "no checkpoint in '" + cfg.output_dir + "': starting from the first round";
-    return std::make_unique<Session>(cfg);
+    SessionConfig fresh = cfg;
+    if (rounds > 0) fresh.rounds = rounds;
+    return std::make_unique<Session>(fresh);
   }
   SessionConfig quiet = cfg;  // no file is touched until the checkpoint is accepted
   quiet.output_dir.clear();
@@ -478,7 +468,10 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   const SessionCheckpoint c = read_checkpoint_file(path);
   std::string eval_changed;
   try {
-    eval_changed = check_compatible(c, checkpoint_settings(s->cfg_, *s->task_), checkpoint_build());
+    eval_changed = check_compatible(c, checkpoint_settings(s->cfg_, *s->task_), checkpoint_build(), rounds > 0);
+    if (rounds > 0 && rounds < c.round)
+      refuse("resume_rounds: " + std::to_string(rounds) + ", but the session has done " + std::to_string(c.round) +
+             " rounds: give " + std::to_string(c.round) + " to end it where it is, or more to go on");
     s->restore(c);
     if (!eval_changed.empty()) {  // the oracle's evaluation of the old settings is no longer this session's
       s->have_oracle_ = false;
@@ -500,26 +493,41 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
     out.open(file, std::ios::app);
     if (!out) throw std::runtime_error("resume: cannot append to '" + file + "'");
   };
-  std::string rounds = csv_header() + "\n", labels = labels_csv_header() + "\n";
-  for (const auto& r : c.records) rounds += csv_row(r) + "\n";
+  std::string rows = csv_header() + "\n", labels = labels_csv_header() + "\n";
+  for (const auto& r : c.records) rows += csv_row(r) + "\n";
   for (const auto& l : c.labels) labels += labels_csv_row(l) + "\n";
-  rewrite("rounds.csv", rounds, s->csv_);
+  rewrite("rounds.csv", rows, s->csv_);
   rewrite("labels.csv", labels, s->labels_csv_);
   std::string length;  // the session's length, when it changed
-  const int rounds_was = rounds_in(c.settings);
-  if (rounds_was != cfg.rounds)
-    length = "; rounds: " + std::to_string(rounds_was) + " -> " + std::to_string(cfg.rounds) +
-             (cfg.rounds == c.round ? " (it ends here: the final evaluation follows)"
-                                    : " (it goes on to round " + std::to_string(cfg.rounds) + ")");
-  // a session that ended (finish() wrote its summary) taken further: that summary describes its earlier end and is
-  // kept under another name, so that no summary.json stands beside a session still running
-  const std::string summary = cfg.output_dir + "/summary.json";
-  const std::string kept = cfg.output_dir + "/summary.round" + std::to_string(c.round) + ".json";
-  struct stat ss;
-  if (cfg.rounds > c.round && ::stat(summary.c_str(), &ss) == 0) {
-    if (std::rename(summary.c_str(), kept.c_str()) != 0)
-      throw std::runtime_error("resume: cannot move '" + summary + "' to '" + kept + "'");
-    length += "; its summary after round " + std::to_string(c.round) + " kept as " + kept;
+  if (rounds > 0) {
+    s->cfg_.rounds = rounds;  // the checkpoints from here on hold it
+    for (const auto& kv : c.settings)
+      if (kv.first == "rounds" && kv.second != std::to_string(rounds))
+        length = "; rounds: " + kv.second + " -> " + std::to_string(rounds) +
+                 (rounds == c.round ? " (it ends here: the final evaluation follows)"
+                                    : " (it goes on to round " + std::to_string(rounds) + ")");
+  }
+  // A session that ended (finish() wrote its summary) and goes on: the files of that end move to ended_roundR/, so
+  // that nothing of it is overwritten and no summary.json stands beside a session still running.
+  struct stat st_summary;
+  if (s->cfg_.rounds > c.round && ::stat((cfg.output_dir + "/summary.json").c_str(), &st_summary) == 0) {
+    int ended = c.round;  // the summary's own count (a checkpoint before it may have been put back)
+    {
+      std::ifstream in(cfg.output_dir + "/summary.json");
+      const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      const size_t at = text.find("\"rounds\": ");
+      if (at != std::string::npos) ended = std::atoi(text.c_str() + at + 10);
+    }
+    const std::string base = cfg.output_dir + "/ended_round" + std::to_string(ended);
+    std::string kept = base;
+    for (int k = 2; ::stat(kept.c_str(), &st_summary) == 0; ++k) kept = base + "-" + std::to_string(k);  // never over one
+    make_output_dir(kept);
+    for (const char* f : {"summary.json", "ensemble.txt", "evaluation.gif", "learning_curve.png"}) {
+      const std::string from = cfg.output_dir + "/" + f, to = kept + "/" + f;
+      if (::stat(from.c_str(), &st_summary) == 0 && std::rename(from.c_str(), to.c_str()) != 0)
+        throw std::runtime_error("resume: cannot move '" + from + "' to '" + to + "'");
+    }
+    length += "; the files of its end after round " + std::to_string(ended) + " (summary.json, ...) moved to " + kept;
   }
   if (note)
     *note = "resumed from '" + path + "' after round " + std::to_string(c.round) + " (" + std::to_string(c.labels.size()) +

@@ -51,6 +51,8 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   ttl_ = param_or<double>(pnh, "ttl", 0.0);
   if (!(ttl_ >= 0)) throw std::invalid_argument("parameter " + pnh.resolveName("ttl") + " must be >= 0");
   bool resume = param_or<bool>(pnh, "resume", false);
+  const int resume_rounds = param_or<int>(pnh, "resume_rounds", 0);  // a resumed session's length, set anew (0: its own)
+  if (resume_rounds < 0) throw std::invalid_argument("parameter " + pnh.resolveName("resume_rounds") + " must be >= 0");
   answer_resync_ = param_or<double>(pnh, "answer_resync", 2.0);
   if (!(answer_resync_ > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("answer_resync") + " must be > 0");
   wait_for_recorder_ = param_or<bool>(pnh, "wait_for_recorder", false);
@@ -61,6 +63,8 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     ROS_WARN("learner: started again after it was killed (restart %s): resuming the session", respawn);
     resume = true;
   }
+  if (resume_rounds > 0 && !resume)
+    throw std::invalid_argument("parameter ~resume_rounds sets a resumed session's length: it needs ~resume (resume:=true)");
   if (!replay_path_.empty()) {
     if (resume) throw std::invalid_argument("parameters ~replay and ~resume exclude each other");
     replay_ = hsbc::recorded_rounds(is_bag_path(replay_path_) ? read_dataset_bag(replay_path_) : hsbc::read_dataset(replay_path_));
@@ -83,15 +87,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       std::ifstream in(settings_path);
       std::stringstream before;
       before << in.rdbuf();
-      // rounds may change (the core checks it against the rounds done): more go on, as many as done end it there
-      auto but_rounds = [](const std::string& text) {
-        std::istringstream is(text);
-        std::string out;
-        for (std::string line; std::getline(is, line);)
-          if (line.rfind("rounds=", 0) != 0) out += line + "\n";
-        return out;
-      };
-      if (in && but_rounds(before.str()) != but_rounds(settings.str()))
+      if (in && before.str() != settings.str())
         throw std::invalid_argument("~resume: the settings differ from the session's: start it again with the launch "
                                     "arguments it was started with (task:=, teacher:=, args:=, ...) and resume:=true; "
                                     "the session's (" + settings_path + "):\n" + before.str() + "now:\n" + settings.str());
@@ -101,7 +97,8 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   }
   std::string resumed;
   if (resume) {  // from the checkpoint; the open round takes the dataset's answers to its queries
-    session_ = hsbc::Session::resume(cfg_, &resumed);  // a refused checkpoint: the exception names the reason
+    session_ = hsbc::Session::resume(cfg_, &resumed, resume_rounds);  // a refused checkpoint: the exception names the reason
+    cfg_.rounds = session_->config().rounds;  // resume_rounds' when it set them
     const std::string dataset = param_or<std::string>(pnh, "dataset", cfg_.output_dir + "/preferences.log");
     recorded_ = hsbc::RecordedAnswers::read(dataset);
     ROS_INFO("learner: resume: %s; %zu recorded queries in %s, %zu answered", resumed.c_str(), recorded_.queries(),

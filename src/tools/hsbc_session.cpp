@@ -1,10 +1,11 @@
 // hsbc_session: a complete learning session without ROS.
-//   hsbc_session [--config FILE] [key=value ...] [resume=true] [stop_after=K]
+//   hsbc_session [--config FILE] [key=value ...] [resume=true [resume_rounds=N]] [stop_after=K]
 //   hsbc_session --learners      every learner (method) with its settings keys, defaults and what they do
 // Keys as in config/session.yaml (task, method, teacher, gamma, seed, rounds, threads, output_dir, ...).
 // resume=true continues the session in output_dir from its checkpoint (or starts it when there is none); without
-// it, an output_dir that already holds a session is refused. stop_after=K stops after round K without the final
-// evaluation, as if killed there (for tests and benchmarks of resume).
+// it, an output_dir that already holds a session is refused. resume_rounds=N gives the resumed session N rounds in
+// all (more than done: it goes on; as many: it ends there, evaluated). stop_after=K stops after round K without the
+// final evaluation, as if killed there (for tests and benchmarks of resume).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -24,7 +25,7 @@
 
 namespace {
 void usage() {
-  std::cerr << "usage: hsbc_session [--config FILE] [key=value ...] [resume=true] [stop_after=K]\n"
+  std::cerr << "usage: hsbc_session [--config FILE] [key=value ...] [resume=true [resume_rounds=N]] [stop_after=K]\n"
                "       hsbc_session --learners    (the methods, each with its settings: METHOD.KEY=VALUE)\n"
                "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
                "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
@@ -46,7 +47,7 @@ int main(int argc, char** argv) {
   const auto t_start = std::chrono::steady_clock::now();
   std::string config;
   bool resume = false;
-  long stop_after = -1;
+  long stop_after = -1, resume_rounds = 0;
   std::vector<std::string> overrides;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -71,6 +72,13 @@ int main(int argc, char** argv) {
         std::cerr << "hsbc_session: stop_after must be a round count >= 0, not '" << (a.c_str() + 11) << "'\n";
         return 2;
       }
+    } else if (a.rfind("resume_rounds=", 0) == 0) {
+      char* end = nullptr;
+      resume_rounds = std::strtol(a.c_str() + 14, &end, 10);
+      if (*end != '\0' || end == a.c_str() + 14 || resume_rounds < 1 || resume_rounds > 1000000) {
+        std::cerr << "hsbc_session: resume_rounds must be a round count >= 1, not '" << (a.c_str() + 14) << "'\n";
+        return 2;
+      }
     } else if (a.find('=') != std::string::npos) {
       overrides.push_back(a);
     } else {
@@ -85,10 +93,13 @@ int main(int argc, char** argv) {
       throw std::invalid_argument("teacher: 'none' leaves the answers to people, and hsbc_session asks its own teacher; "
                                   "run the ROS session instead (roslaunch hsbc_alignment learn.launch teacher:=none) "
                                   "and answer through /preference_server/answer, label_queries.py or rviz");
+    if (resume_rounds > 0 && !resume)
+      throw std::invalid_argument("resume_rounds: sets a resumed session's length; give resume=true too (a new "
+                                  "session takes rounds=N)");
     std::unique_ptr<hsbc::Session> owned;
     if (resume) {
       std::string note;
-      owned = hsbc::Session::resume(cfg, &note);
+      owned = hsbc::Session::resume(cfg, &note, static_cast<int>(resume_rounds));
       std::printf("hsbc_session: %s in %.3fs\n", note.c_str(),
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
     } else {
@@ -98,11 +109,12 @@ int main(int argc, char** argv) {
       owned = std::make_unique<hsbc::Session>(cfg);
     }
     hsbc::Session& session = *owned;
+    const int rounds = session.config().rounds;  // resume_rounds' when it set them
     char gamma[32];
     std::snprintf(gamma, sizeof gamma, "%.3g", cfg.gamma);
     std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%s seed=%llu rounds=%d threads=%d M=%d N=%d\n",
                 cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma_auto ? "auto" : gamma,
-                static_cast<unsigned long long>(cfg.seed), cfg.rounds, cfg.threads, cfg.members, cfg.batch_size);
+                static_cast<unsigned long long>(cfg.seed), rounds, cfg.threads, cfg.members, cfg.batch_size);
     std::fflush(stdout);
     auto on_round = [&](const hsbc::RoundRecord& r) {
       char est[96] = "";
@@ -111,16 +123,16 @@ int main(int argc, char** argv) {
                       r.noise_upper);
       std::printf("round %3d/%d %s queries %2d (total %4d, skipped %d, false %s) survivors %2d/%d%s disagree %.2f "
                   "agree %.3f | rollouts %d (%.1fs) query %.2fs train %.2fs (%d steps)%s | eta %s\n",
-                  r.round + 1, cfg.rounds, r.random_policy ? "rand" : "mppi", r.answered, r.total_labels, r.skipped,
+                  r.round + 1, rounds, r.random_policy ? "rand" : "mppi", r.answered, r.total_labels, r.skipped,
                   r.false_labels >= 0 ? std::to_string(r.false_labels).c_str() : "-", r.survivors, cfg.members, est, r.mean_disagreement, r.label_agreement, r.rollouts,
                   r.t_rollout, r.t_query, r.t_train, r.train_steps,
                   std::isfinite(r.eval_return) ? (" eval " + std::to_string(r.eval_return)).c_str() : "",
                   fmt_time(r.eta_seconds).c_str());
       std::fflush(stdout);
     };
-    const int last = stop_after >= 0 ? static_cast<int>(std::min<long>(stop_after, cfg.rounds)) : cfg.rounds;
+    const int last = stop_after >= 0 ? static_cast<int>(std::min<long>(stop_after, rounds)) : rounds;
     while (session.rounds_done() < last) on_round(session.run_round());
-    if (session.rounds_done() < cfg.rounds) {
+    if (session.rounds_done() < rounds) {
       std::printf("stopped after round %d (stop_after); continue with resume=true\n", session.rounds_done());
       return 0;
     }

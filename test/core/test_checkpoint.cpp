@@ -1,7 +1,7 @@
 // Exact checkpoints, without ROS: a session stopped after a round and resumed from its checkpoint (once or twice)
 // ends bit for bit as the uninterrupted one (ensemble, labels, rounds.csv but its timing columns, labels.csv,
 // summary.json but its wall time); a checkpoint of other settings, another version or build, every truncation and
-// random byte flips of a real checkpoint are refused with the reason, changing no file; another `rounds` lengthens or
+// random byte flips of a real checkpoint are refused with the reason, changing no file; resume_rounds lengthens or
 // ends the session as one of that length; recorded answers
 // (RecordedAnswers) and replayed rounds (recorded_rounds) rebuild a session exactly; hsbc_session stops
 // (stop_after), resumes (resume=true) and refuses like the core.
@@ -83,16 +83,18 @@ void expect_same_session(const std::string& a, const std::string& b) {
   EXPECT_EQ(untimed_summary(slurp(a + "/summary.json")), untimed_summary(slurp(b + "/summary.json")));
 }
 // a refused resume changes no file of the session
-void expect_refused(const SessionConfig& cfg, const std::string& why_part, const std::string& what) {
-  const std::string ck = slurp(Session::checkpoint_path(cfg.output_dir)), rounds = slurp(cfg.output_dir + "/rounds.csv");
+void expect_refused(const SessionConfig& cfg, const std::string& why_part, const std::string& what, int rounds = 0) {
+  const std::string ck = slurp(Session::checkpoint_path(cfg.output_dir)), csv = slurp(cfg.output_dir + "/rounds.csv");
+  const std::string summary = slurp(cfg.output_dir + "/summary.json");
   try {
-    Session::resume(cfg);
+    Session::resume(cfg, nullptr, rounds);
     ADD_FAILURE() << what << ": accepted";
   } catch (const CheckpointError& e) {
     EXPECT_NE(std::string(e.what()).find(why_part), std::string::npos) << what << ": " << e.what();
   }
   EXPECT_EQ(slurp(Session::checkpoint_path(cfg.output_dir)), ck) << what;
-  EXPECT_EQ(slurp(cfg.output_dir + "/rounds.csv"), rounds) << what;
+  EXPECT_EQ(slurp(cfg.output_dir + "/rounds.csv"), csv) << what;
+  EXPECT_EQ(slurp(cfg.output_dir + "/summary.json"), summary) << what;
 }
 }  // namespace
 
@@ -162,6 +164,7 @@ TEST(Checkpoint, WithoutACheckpointResumeStartsAtTheFirstRound) {
   EXPECT_NE(note.find("no checkpoint"), std::string::npos) << note;
   EXPECT_TRUE(Session::holds_session(c.output_dir));  // rounds.csv, written when it started
   EXPECT_FALSE(Session::holds_session(c.output_dir + "/nothing"));
+  EXPECT_EQ(Session::resume(small(tmpdir("none4")), nullptr, 4)->config().rounds, 4) << "resume_rounds from the start";
 }
 
 TEST(Checkpoint, OtherSettingsVersionsAndBuildsAreRefusedWithTheReason) {
@@ -238,25 +241,32 @@ TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
                  "hsbc.kappa: 3 in the checkpoint, 4 now", "another kappa beside another evaluation");
 }
 
-// No round depends on how many follow it, so the session's length may change on resume: a finished session taken
-// further ends as one run with the longer count from the start, bit for bit (its earlier summary kept beside it);
-// one stopped early and resumed with the rounds it has done is evaluated there, as a session of that length, and
-// taken on from there to the rounds first planned ends as the session of those; fewer rounds than done are refused,
-// and another setting beside the new length still is.
-TEST(Checkpoint, RoundsMayChangeOnResume) {
+// No round depends on how many follow it, so a resume may set the session's length anew (resume_rounds): a finished
+// session taken further ends as one run with the longer count from the start, bit for bit (the files of its earlier
+// end kept in ended_roundR/); one stopped early and given the rounds it has done is evaluated there, as a session
+// of that length, and taken on from there to the rounds first planned ends as the session of those. Without
+// resume_rounds another `rounds` is refused as before; fewer rounds than done are refused, and another setting
+// beside a new length still is.
+TEST(Checkpoint, ResumeRoundsSetsTheSessionsLength) {
   const SessionConfig a = small(tmpdir("len_a"), {"rounds=3", "eval_every=2"});
   {
     Session s(a);
     s.run();
   }
-  const std::string summary3 = slurp(a.output_dir + "/summary.json");
+  const std::string summary3 = slurp(a.output_dir + "/summary.json"), ensemble3 = slurp(a.output_dir + "/ensemble.txt");
+  expect_refused(small(a.output_dir, {"rounds=5", "eval_every=2"}),
+                 "rounds: 3 in the checkpoint, 5 now: resume_rounds=N sets a session's length anew",
+                 "another rounds without resume_rounds");
   std::string note;
   {
-    auto s = Session::resume(small(a.output_dir, {"rounds=5", "eval_every=2"}), &note);
+    auto s = Session::resume(a, &note, 5);
     EXPECT_EQ(s->rounds_done(), 3);
+    EXPECT_EQ(s->config().rounds, 5);
     EXPECT_NE(note.find("rounds: 3 -> 5 (it goes on to round 5)"), std::string::npos) << note;
-    EXPECT_NE(note.find("summary.round3.json"), std::string::npos) << note;
-    EXPECT_EQ(slurp(a.output_dir + "/summary.round3.json"), summary3);
+    EXPECT_NE(note.find("moved to " + a.output_dir + "/ended_round3"), std::string::npos) << note;
+    EXPECT_EQ(slurp(a.output_dir + "/ended_round3/summary.json"), summary3);
+    EXPECT_EQ(slurp(a.output_dir + "/ended_round3/ensemble.txt"), ensemble3);
+    EXPECT_FALSE(std::ifstream(a.output_dir + "/summary.json").good()) << "a summary beside a running session";
     s->run();
   }
   const SessionConfig b = small(tmpdir("len_b"), {"rounds=5", "eval_every=2"});
@@ -266,6 +276,8 @@ TEST(Checkpoint, RoundsMayChangeOnResume) {
   }
   expect_same_session(a.output_dir, b.output_dir);  // evaluated after rounds 2 and 4 in both
   EXPECT_NE(slurp(a.output_dir + "/summary.json").find("\"rounds\": 5,"), std::string::npos);
+  // its checkpoints hold the new length: resumed again, it is the session's own
+  EXPECT_EQ(Session::resume(small(a.output_dir, {"rounds=5", "eval_every=2"}))->rounds_done(), 5);
 
   // planned for 5, stopped after 3, ended there: the session of 3 rounds above, evaluated where it is
   const SessionConfig c = small(tmpdir("len_c"), {"rounds=5", "eval_every=2"});
@@ -274,25 +286,39 @@ TEST(Checkpoint, RoundsMayChangeOnResume) {
     while (s.rounds_done() < 3) s.run_round();
   }
   {
-    auto s = Session::resume(small(c.output_dir, {"rounds=3", "eval_every=2"}), &note);
+    auto s = Session::resume(c, &note, 3);
     EXPECT_NE(note.find("rounds: 5 -> 3 (it ends here: the final evaluation follows)"), std::string::npos) << note;
     s->run();
   }
   EXPECT_EQ(untimed_summary(slurp(c.output_dir + "/summary.json")), untimed_summary(summary3));
-  EXPECT_FALSE(std::ifstream(c.output_dir + "/summary.round3.json").good()) << "nothing to keep: it had not ended";
+  EXPECT_FALSE(std::ifstream(c.output_dir + "/ended_round3").good()) << "nothing to keep: it had not ended";
 
-  expect_refused(small(c.output_dir, {"rounds=2", "eval_every=2"}),
-                 "rounds: 2, but the checkpoint has done 3 rounds: give rounds >= 3 (rounds=3 evaluates the session "
-                 "where it is)", "fewer rounds than done");
-  expect_refused(small(c.output_dir, {"rounds=8", "eval_every=2", "seed=8"}), "seed: 7 in the checkpoint, 8 now",
-                 "another seed beside another length");
-  {  // and then on to the 5 it was planned for (the checkpoint's own rounds): the early end's summary is kept
-    auto s = Session::resume(small(c.output_dir, {"rounds=5", "eval_every=2"}), &note);
-    EXPECT_NE(note.find("summary.round3.json"), std::string::npos) << note;
-    EXPECT_FALSE(std::ifstream(c.output_dir + "/summary.json").good()) << "a summary beside a running session";
+  expect_refused(c, "resume_rounds: 2, but the session has done 3 rounds: give 3 to end it where it is, or more to go on",
+                 "fewer rounds than done", 2);
+  expect_refused(small(c.output_dir, {"rounds=5", "eval_every=2", "seed=8"}), "seed: 7 in the checkpoint, 8 now",
+                 "another seed beside another length", 8);
+  {  // then on to the 5 it was planned for, its checkpoint's own rounds: the early end's files are kept
+    auto s = Session::resume(c, &note);
+    EXPECT_NE(note.find("ended_round3"), std::string::npos) << note;
+    EXPECT_EQ(untimed_summary(slurp(c.output_dir + "/ended_round3/summary.json")), untimed_summary(summary3));
     s->run();
   }
   expect_same_session(c.output_dir, b.output_dir);
+  {  // taken on to 6, then twice back to round 5 through the checkpoint before it (as docs/sessions.md tells): each
+     // end's files keep the name of the end they describe, none over another
+    Session::resume(c, &note, 6)->run();
+    EXPECT_NE(note.find("ended_round5"), std::string::npos) << note;
+    for (const std::string kept : {"ended_round6", "ended_round6-2"}) {
+      spit(Session::checkpoint_path(c.output_dir), slurp(c.output_dir + "/checkpoint.prev.bin"));
+      auto s = Session::resume(c, &note, 6);
+      EXPECT_EQ(s->rounds_done(), 5);
+      EXPECT_NE(note.find("moved to " + c.output_dir + "/" + kept), std::string::npos) << note;
+      s->run();
+    }
+    EXPECT_TRUE(std::ifstream(c.output_dir + "/ended_round5/summary.json").good());
+    EXPECT_EQ(slurp(c.output_dir + "/ended_round6/summary.json").substr(0, 200),
+              slurp(c.output_dir + "/ended_round6-2/summary.json").substr(0, 200));
+  }
 }
 
 TEST(Checkpoint, EveryTruncationIsRefused) {

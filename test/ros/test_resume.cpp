@@ -2,8 +2,9 @@
 // again with resume: it continues from the checkpoint of the last completed round (its first round planned is the
 // one after it: no round is run again), no answered label is lost or asked twice (the dataset has no gap and no
 // duplicate), and the session ends as the uninterrupted ROS-free session does, bit for bit (ensemble, labels.csv,
-// rounds.csv but its timing columns, summary.json but its wall time). Resumed again with more rounds, the finished
-// session goes on to them (its earlier summary kept); another seed beside them is refused.
+// rounds.csv but its timing columns, summary.json but its wall time). Resumed again with resume_rounds, the finished
+// session goes on to them as the ROS-free session of that length (its earlier end's files kept); fewer rounds than
+// done are refused, touching no file.
 #include <gtest/gtest.h>
 #include <ros/ros.h>
 #include <signal.h>
@@ -24,11 +25,13 @@
 #include "hsbc_alignment/core/session.hpp"
 
 namespace {
-pid_t start_learner(const std::string& dir, const std::string& args, bool resume) {
+pid_t start_learner(const std::string& dir, const std::string& args, bool resume, int resume_rounds = 0) {
   const pid_t pid = fork();
   if (pid == 0) {
     const std::string a1 = "_session_dir:=" + dir, a2 = "_args:=" + args, a3 = std::string("_resume:=") + (resume ? "true" : "false");
-    execl(HSBC_LEARNER_EXE, HSBC_LEARNER_EXE, "__name:=learner", a1.c_str(), a2.c_str(), a3.c_str(), static_cast<char*>(nullptr));
+    const std::string a4 = "_resume_rounds:=" + std::to_string(resume_rounds);
+    execl(HSBC_LEARNER_EXE, HSBC_LEARNER_EXE, "__name:=learner", a1.c_str(), a2.c_str(), a3.c_str(), a4.c_str(),
+          static_cast<char*>(nullptr));
     _exit(127);
   }
   return pid;
@@ -165,22 +168,32 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
                       ref.learner().ensemble().params(m) + ref.learner().ensemble().num_params());
   EXPECT_EQ(ens.params, ref_params) << "the resumed session ends where the uninterrupted one does";
 
-  // the finished session taken two rounds further: another rounds is the one change of args a resume accepts
-  const size_t at = args.find("rounds=6");
-  ASSERT_NE(at, std::string::npos) << args;
-  std::string longer = args;
-  longer.replace(at, 8, "rounds=8");
-  pid = start_learner(dir, longer + " seed=8", true);
+  // the finished session taken two rounds further (resume_rounds), with the session's own arguments; fewer rounds
+  // than done are refused, touching no file
+  const std::string args_file = slurp(dir + "/learner_args.txt");
+  pid = start_learner(dir, args, true, 5);
   waitpid(pid, &st, 0);
-  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "another seed beside another rounds must be refused";
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "5 rounds after 6 done must be refused";
+  EXPECT_EQ(slurp(dir + "/summary.json"), js);
+  EXPECT_EQ(slurp(dir + "/learner_args.txt"), args_file);
   last = hsbc_alignment::LearningStatus();
-  pid = start_learner(dir, longer, true);
+  pid = start_learner(dir, args, true, 8);
   ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
   waitpid(pid, &st, 0);
   ASSERT_EQ(last.state, "done") << last.message;
   EXPECT_EQ(last.round, 8);
-  EXPECT_EQ(slurp(dir + "/summary.round6.json"), js) << "the summary of the session's earlier end, kept";
-  EXPECT_NE(slurp(dir + "/summary.json").find("\"rounds\": 8,"), std::string::npos);
+  EXPECT_EQ(last.rounds, 8);
+  EXPECT_EQ(slurp(dir + "/ended_round6/summary.json"), js) << "the files of the session's earlier end, kept";
+  // as the ROS-free session of 8 rounds
+  ov.back() = "output_dir=" + ref_dir + "8";
+  std::system(("rm -rf '" + ref_dir + "8'").c_str());
+  for (auto& o : ov)
+    if (o == "rounds=6") o = "rounds=8";
+  hsbc::Session ref8(hsbc::load_session(hsbc::default_config_dir() + "/session.yaml", ov, hsbc::default_config_dir()));
+  ref8.run();
+  EXPECT_EQ(slurp(dir + "/ensemble.txt"), slurp(ref_dir + "8/ensemble.txt"));
+  EXPECT_EQ(slurp(dir + "/labels.csv"), slurp(ref_dir + "8/labels.csv"));
+  EXPECT_EQ(untimed_rounds(dir), untimed_rounds(ref_dir + "8"));
 }
 
 int main(int argc, char** argv) {

@@ -74,10 +74,10 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task);
 /// ones is evaluated again with them).
 bool is_evaluation_setting(const std::string& key);
 /// Throws CheckpointError naming every setting that differs (and the build, if it differs), evaluation settings
-/// and `rounds` aside; returns the evaluation settings that differ ("key: was -> now; ..."), empty when none does.
-/// `rounds` may change (no round depends on how many follow it): more go on, as many as the checkpoint has done
-/// end the session there (its final evaluation next); fewer are refused.
-std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now);
+/// aside, and `rounds` too when rounds_may_differ (a resume that sets the session's length anew); returns the
+/// evaluation settings that differ ("key: was -> now; ..."), empty when none does.
+std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now,
+                             bool rounds_may_differ = false);
 
 std::string encode_checkpoint(const SessionCheckpoint& c);
 /// Throws CheckpointError for anything but a complete, intact checkpoint of this format version.

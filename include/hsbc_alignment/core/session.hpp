@@ -160,13 +160,15 @@ class Session {
   /// Continues the session in cfg.output_dir from its checkpoint (checkpoint.hpp), written after every round: no
   /// round is run again, and the session goes on as if never interrupted, bit for bit (rounds.csv and labels.csv
   /// are rewritten from the checkpoint, so they end as an uninterrupted session's). Without a checkpoint it starts
-  /// at round 0. A checkpoint of another format version, build or settings (all but threads, output_dir, the
-  /// evaluation's and rounds), or a truncated or corrupted one is refused with a CheckpointError naming the reason,
-  /// before any file is changed. Another `rounds` changes the session's length: more go on as the longer session
-  /// would have from the start (a session that has ended taken further keeps its summary.json as summary.roundR.json),
-  /// as many as done end it where it is (finish() evaluates it), fewer are refused.
-  /// note (if given) says what was done, for the log.
-  static std::unique_ptr<Session> resume(const SessionConfig& cfg, std::string* note = nullptr);
+  /// at round 0. A checkpoint of another format version, build or settings (all but threads, output_dir and the
+  /// evaluation's), or a truncated or corrupted one is refused with a CheckpointError naming the reason, before any
+  /// file is changed. rounds > 0 sets the session's length anew, whatever cfg.rounds and the checkpoint's say (no
+  /// round depends on how many follow it): more than done go on as a session started with them would have (its
+  /// rounds.csv but an eval_every evaluation on the old or the new last round), as many as done end it where it is
+  /// (finish() evaluates it), fewer are refused. A session that had ended and goes on moves the files of that end
+  /// (summary.json, ensemble.txt, evaluation.gif, learning_curve.png) to ended_roundR/. note (if given) says what
+  /// was done, for the log.
+  static std::unique_ptr<Session> resume(const SessionConfig& cfg, std::string* note = nullptr, int rounds = 0);
   /// Whether dir holds a session (a checkpoint, or a rounds.csv): a fresh one there is refused.
   static bool holds_session(const std::string& dir);
   static std::string checkpoint_path(const std::string& dir) { return dir + "/checkpoint.bin"; }
