@@ -509,8 +509,11 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   }
   // A session that ended (finish() wrote its summary) and goes on: the files of that end move to ended_roundR/, so
   // that nothing of it is overwritten and no summary.json stands beside a session still running.
-  struct stat st_summary;
-  if (s->cfg_.rounds > c.round && ::stat((cfg.output_dir + "/summary.json").c_str(), &st_summary) == 0) {
+  auto exists = [](const std::string& p) {
+    struct stat st;
+    return ::stat(p.c_str(), &st) == 0;
+  };
+  if (s->cfg_.rounds > c.round && exists(cfg.output_dir + "/summary.json")) {
     int ended = c.round;  // the summary's own count (a checkpoint before it may have been put back)
     {
       std::ifstream in(cfg.output_dir + "/summary.json");
@@ -520,11 +523,11 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
     }
     const std::string base = cfg.output_dir + "/ended_round" + std::to_string(ended);
     std::string kept = base;
-    for (int k = 2; ::stat(kept.c_str(), &st_summary) == 0; ++k) kept = base + "-" + std::to_string(k);  // never over one
+    for (int k = 2; exists(kept); ++k) kept = base + "-" + std::to_string(k);  // never over an earlier one
     make_output_dir(kept);
     for (const char* f : {"summary.json", "ensemble.txt", "evaluation.gif", "learning_curve.png"}) {
       const std::string from = cfg.output_dir + "/" + f, to = kept + "/" + f;
-      if (::stat(from.c_str(), &st_summary) == 0 && std::rename(from.c_str(), to.c_str()) != 0)
+      if (exists(from) && std::rename(from.c_str(), to.c_str()) != 0)
         throw std::runtime_error("resume: cannot move '" + from + "' to '" + to + "'");
     }
     length += "; the files of its end after round " + std::to_string(ended) + " (summary.json, ...) moved to " + kept;

@@ -33,6 +33,17 @@ void usage() {
                "  teachers (B-Pref's, on segment returns): oracle | stoc:BETA | myopic:GAMMA, then +mistake:EPS +flips:E\n"
                "  +equal:EPS +skip:EPS (relative to the mean return seen); stoc_mean, equal_abs, skip_abs: on mean rewards\n";
 }
+// KEY=N with N a round count >= least; false (the error printed) otherwise
+bool round_count(const std::string& arg, long least, long* out) {
+  const size_t eq = arg.find('=');
+  const char* text = arg.c_str() + eq + 1;
+  char* end = nullptr;
+  *out = std::strtol(text, &end, 10);
+  if (*end == '\0' && end != text && *out >= least && *out <= 1000000) return true;
+  std::cerr << "hsbc_session: " << arg.substr(0, eq) << " must be a round count >= " << least << ", not '" << text
+            << "'\n";
+  return false;
+}
 std::string fmt_time(double s) {
   char b[32];
   if (s >= 60)
@@ -66,19 +77,9 @@ int main(int argc, char** argv) {
     } else if (a == "resume=true" || a == "resume=false" || a == "--resume") {
       resume = a != "resume=false";
     } else if (a.rfind("stop_after=", 0) == 0) {
-      char* end = nullptr;
-      stop_after = std::strtol(a.c_str() + 11, &end, 10);
-      if (*end != '\0' || end == a.c_str() + 11 || stop_after < 0) {
-        std::cerr << "hsbc_session: stop_after must be a round count >= 0, not '" << (a.c_str() + 11) << "'\n";
-        return 2;
-      }
+      if (!round_count(a, 0, &stop_after)) return 2;
     } else if (a.rfind("resume_rounds=", 0) == 0) {
-      char* end = nullptr;
-      resume_rounds = std::strtol(a.c_str() + 14, &end, 10);
-      if (*end != '\0' || end == a.c_str() + 14 || resume_rounds < 1 || resume_rounds > 1000000) {
-        std::cerr << "hsbc_session: resume_rounds must be a round count >= 1, not '" << (a.c_str() + 14) << "'\n";
-        return 2;
-      }
+      if (!round_count(a, 1, &resume_rounds)) return 2;
     } else if (a.find('=') != std::string::npos) {
       overrides.push_back(a);
     } else {
