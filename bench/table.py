@@ -22,7 +22,8 @@ row at a time:
                                                       # the paper's B-Pref row: rows by teacher instead of error rate,
                                                       # into <task>_bpref.md / .csv (first column: teacher)
 
-Finished sessions' summary.json and rounds.csv are also kept in bench/results/sessions/ (--keep), which git tracks:
+Finished sessions' summary.json and rounds.csv are also kept in bench/results/sessions/ (--keep) as each finishes (a run
+stopped or failed later keeps them too), which git tracks:
 a new checkout counts them as finished, so a table built over several working sessions is not run twice.
 
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
@@ -236,6 +237,14 @@ def main():
     def kept_dir(outdir):
         return os.path.join(a.keep, os.path.relpath(outdir, a.sessions))
 
+    def keep(outdir):  # a finished session's summary and rounds into the tracked tree, as soon as it is finished
+        if a.keep and os.path.exists(os.path.join(outdir, "summary.json")):
+            k = kept_dir(outdir)
+            os.makedirs(k, exist_ok=True)
+            for name in kept_files:
+                if os.path.exists(os.path.join(outdir, name)):
+                    shutil.copyfile(os.path.join(outdir, name), os.path.join(k, name))
+
     if a.keep:  # sessions finished in an earlier checkout
         for item in todo:
             k = kept_dir(item[3])
@@ -255,6 +264,8 @@ def main():
                                  stdout=log, stderr=subprocess.STDOUT, env=env)
         print("  %s %s seed %d: %s in %.0f s" % (label(m), condition_label(e), s, "done" if rc == 0 else
                                                        "FAILED (rc %d)" % rc, time.time() - t0), flush=True)
+        if rc == 0:
+            keep(outdir)  # kept even if this run is stopped before its table
         return rc, outdir
 
     if not a.report_only:
@@ -274,12 +285,7 @@ def main():
         path = os.path.join(outdir, "summary.json")
         if not os.path.exists(path):
             continue
-        if a.keep:
-            k = kept_dir(outdir)
-            os.makedirs(k, exist_ok=True)
-            for name in kept_files:
-                if os.path.exists(os.path.join(outdir, name)):
-                    shutil.copyfile(os.path.join(outdir, name), os.path.join(k, name))
+        keep(outdir)
         with open(path) as f:
             r = json.load(f)
         st = stage_times(outdir) or {}

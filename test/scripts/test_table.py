@@ -1,0 +1,80 @@
+#!/usr/bin/python3
+"""bench/table.py with a stand-in for hsbc_session: a session is kept in the tracked tree (--keep) as soon as it
+finishes, so one that finished before a later session failed (or the run was stopped) is not run again from a new
+checkout; sessions kept there count as finished and are not run; the table is built from them.
+
+    /usr/bin/python3 test/scripts/test_table.py     (or through nosetests)
+"""
+import json
+import os
+import shutil
+import stat
+import subprocess
+import tempfile
+import unittest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SCRIPT = os.path.join(ROOT, "bench", "table.py")
+
+# Writes a finished session's files into output_dir, or fails for seed=2; logs each call beside itself.
+FAKE = r'''#!/usr/bin/python3
+import json, os, sys
+args = dict(a.split("=", 1) for a in sys.argv[1:] if "=" in a)
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "calls.log"), "a") as log:
+    log.write(args["seed"] + "\n")
+if args["seed"] == "2":
+    sys.exit(1)
+out = args["output_dir"]
+with open(os.path.join(out, "rounds.csv"), "w") as f:
+    f.write("round,t_rollout,t_query,t_train,t_round\n0,1.0,0.1,0.5,2.0\n")
+with open(os.path.join(out, "summary.json"), "w") as f:
+    json.dump({"learned_return": 100.0 + int(args["seed"]), "oracle_return": 150.0, "fraction_of_oracle": 0.7,
+               "pearson": 0.9, "wall_seconds": 3.0, "threads": 1}, f)
+'''
+
+
+class Table(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="hsbc_table_")
+        self.exe = os.path.join(self.tmp, "fake_session")
+        with open(self.exe, "w") as f:
+            f.write(FAKE)
+        os.chmod(self.exe, os.stat(self.exe).st_mode | stat.S_IEXEC)
+        self.sessions, self.keep = os.path.join(self.tmp, "out"), os.path.join(self.tmp, "kept")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def table(self, seeds):
+        return subprocess.run([SCRIPT, "--task", "cartpole", "--errors", "20", "--methods", "bt", "--seeds", seeds,
+                               "--exe", self.exe, "--sessions", self.sessions, "--keep", self.keep,
+                               "--out", os.path.join(self.tmp, "t.md")], capture_output=True, text=True, timeout=120)
+
+    def calls(self):
+        with open(os.path.join(self.tmp, "calls.log")) as f:
+            return f.read().split()
+
+    def test_a_finished_session_is_kept_before_a_later_one_fails(self):
+        r = self.table("1,2")
+        self.assertNotEqual(r.returncode, 0, "the failed session must fail the run")
+        self.assertIn("session failed", r.stderr)
+        kept = os.path.join(self.keep, "cartpole", "bt_e2", "seed1")
+        with open(os.path.join(kept, "summary.json")) as f:
+            self.assertEqual(json.load(f)["learned_return"], 101.0)
+        self.assertTrue(os.path.exists(os.path.join(kept, "rounds.csv")))
+        self.assertFalse(os.path.exists(os.path.join(self.keep, "cartpole", "bt_e2", "seed2")))
+
+    def test_kept_sessions_count_as_finished_in_a_new_checkout(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        shutil.rmtree(self.sessions)  # a new checkout: bench/out is gone, the tracked tree is not
+        r = self.table("1,3")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(self.calls(), ["1", "3"], "the kept seed 1 was run again")
+        with open(os.path.join(self.tmp, "t.md"), encoding="utf-8") as f:
+            row = [l for l in f if l.startswith("| 20 % |")]
+        self.assertEqual(len(row), 1)
+        self.assertIn("| 2 | 102.0 ± 1.4 | 101 103 |", row[0])
+
+
+if __name__ == "__main__":
+    unittest.main()
