@@ -507,20 +507,22 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
                  (rounds == c.round ? " (it ends here: the final evaluation follows)"
                                     : " (it goes on to round " + std::to_string(rounds) + ")");
   }
-  // A session that ended (finish() wrote its summary) and goes on: the files of that end move to ended_roundR/, so
-  // that nothing of it is overwritten and no summary.json stands beside a session still running.
+  // A session that ended (finish() wrote its summary) and goes on, or will end at another round than that summary's
+  // (a checkpoint before it put back): the files of that end move to ended_roundR/, so that nothing of it is
+  // overwritten and no summary.json stands beside a session still running. The same end evaluated again (other
+  // evaluation settings) replaces them.
   auto exists = [](const std::string& p) {
     struct stat st;
     return ::stat(p.c_str(), &st) == 0;
   };
-  if (s->cfg_.rounds > c.round && exists(cfg.output_dir + "/summary.json")) {
-    int ended = c.round;  // the summary's own count (a checkpoint before it may have been put back)
-    {
-      std::ifstream in(cfg.output_dir + "/summary.json");
-      const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-      const size_t at = text.find("\"rounds\": ");
-      if (at != std::string::npos) ended = std::atoi(text.c_str() + at + 10);
-    }
+  int ended = -1;  // the round of the end summary.json describes
+  if (exists(cfg.output_dir + "/summary.json")) {
+    std::ifstream in(cfg.output_dir + "/summary.json");
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t at = text.find("\"rounds\": ");
+    ended = at == std::string::npos ? c.round : std::atoi(text.c_str() + at + 10);
+  }
+  if (ended >= 0 && (s->cfg_.rounds > c.round || ended != c.round)) {
     const std::string base = cfg.output_dir + "/ended_round" + std::to_string(ended);
     std::string kept = base;
     for (int k = 2; exists(kept); ++k) kept = base + "-" + std::to_string(k);  // never over an earlier one

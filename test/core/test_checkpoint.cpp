@@ -254,6 +254,8 @@ TEST(Checkpoint, ResumeRoundsSetsTheSessionsLength) {
     s.run();
   }
   const std::string summary3 = slurp(a.output_dir + "/summary.json"), ensemble3 = slurp(a.output_dir + "/ensemble.txt");
+  spit(a.output_dir + "/evaluation.gif", "GIF of round 3");  // as hsbc_session and the learner write beside them
+  spit(a.output_dir + "/learning_curve.png", "PNG of round 3");
   expect_refused(small(a.output_dir, {"rounds=5", "eval_every=2"}),
                  "rounds: 3 in the checkpoint, 5 now: resume_rounds=N sets a session's length anew",
                  "another rounds without resume_rounds");
@@ -266,6 +268,9 @@ TEST(Checkpoint, ResumeRoundsSetsTheSessionsLength) {
     EXPECT_NE(note.find("moved to " + a.output_dir + "/ended_round3"), std::string::npos) << note;
     EXPECT_EQ(slurp(a.output_dir + "/ended_round3/summary.json"), summary3);
     EXPECT_EQ(slurp(a.output_dir + "/ended_round3/ensemble.txt"), ensemble3);
+    EXPECT_EQ(slurp(a.output_dir + "/ended_round3/evaluation.gif"), "GIF of round 3");
+    EXPECT_EQ(slurp(a.output_dir + "/ended_round3/learning_curve.png"), "PNG of round 3");
+    EXPECT_FALSE(std::ifstream(a.output_dir + "/evaluation.gif").good());
     EXPECT_FALSE(std::ifstream(a.output_dir + "/summary.json").good()) << "a summary beside a running session";
     s->run();
   }
@@ -318,6 +323,11 @@ TEST(Checkpoint, ResumeRoundsSetsTheSessionsLength) {
     EXPECT_TRUE(std::ifstream(c.output_dir + "/ended_round5/summary.json").good());
     EXPECT_EQ(slurp(c.output_dir + "/ended_round6/summary.json").substr(0, 200),
               slurp(c.output_dir + "/ended_round6-2/summary.json").substr(0, 200));
+    // and ended at round 5 through the checkpoint before: the end after round 6 is kept, not overwritten
+    spit(Session::checkpoint_path(c.output_dir), slurp(c.output_dir + "/checkpoint.prev.bin"));
+    Session::resume(c, &note, 5)->run();
+    EXPECT_NE(note.find("moved to " + c.output_dir + "/ended_round6-3"), std::string::npos) << note;
+    EXPECT_NE(slurp(c.output_dir + "/summary.json").find("\"rounds\": 5,"), std::string::npos);
   }
 }
 
@@ -461,4 +471,17 @@ TEST(Checkpoint, HsbcSessionResumesAndRefuses) {
   const SessionConfig c = load_session(cd + "/session.yaml", ov, cd);
   Session(c).run();
   expect_same_session(c.output_dir, dir);
+
+  // resume_rounds: only with resume=true, a round count; taken on to 5, counted and looped to 5
+  EXPECT_EQ(run("resume_rounds=5", &out), 1) << out;
+  EXPECT_NE(out.find("resume_rounds: sets a resumed session's length; give resume=true too"), std::string::npos) << out;
+  EXPECT_EQ(run("resume=true resume_rounds=0", &out), 2) << out;
+  EXPECT_NE(out.find("resume_rounds must be a round count >= 1, not '0'"), std::string::npos) << out;
+  ASSERT_EQ(run("resume=true resume_rounds=5", &out), 0) << out;
+  EXPECT_NE(out.find("rounds: 4 -> 5 (it goes on to round 5)"), std::string::npos) << out;
+  EXPECT_NE(out.find("rounds=5 "), std::string::npos) << out;
+  EXPECT_NE(out.find("round   5/5 "), std::string::npos) << out;
+  EXPECT_EQ(out.find("round   4/"), std::string::npos) << "a done round run again: " << out;
+  EXPECT_NE(slurp(dir + "/ended_round4/summary.json").find("\"rounds\": 4,"), std::string::npos) << "the earlier end's";
+  EXPECT_NE(slurp(dir + "/summary.json").find("\"rounds\": 5,"), std::string::npos);
 }

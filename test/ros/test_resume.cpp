@@ -170,12 +170,13 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
 
   // the finished session taken two rounds further (resume_rounds), with the session's own arguments; fewer rounds
   // than done are refused, touching no file
-  const std::string args_file = slurp(dir + "/learner_args.txt");
+  const std::string args_file = slurp(dir + "/learner_args.txt"), ck = slurp(dir + "/checkpoint.bin");
   pid = start_learner(dir, args, true, 5);
   waitpid(pid, &st, 0);
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "5 rounds after 6 done must be refused";
   EXPECT_EQ(slurp(dir + "/summary.json"), js);
   EXPECT_EQ(slurp(dir + "/learner_args.txt"), args_file);
+  EXPECT_EQ(slurp(dir + "/checkpoint.bin"), ck);
   last = hsbc_alignment::LearningStatus();
   pid = start_learner(dir, args, true, 8);
   ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
@@ -194,6 +195,17 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   EXPECT_EQ(slurp(dir + "/ensemble.txt"), slurp(ref_dir + "8/ensemble.txt"));
   EXPECT_EQ(slurp(dir + "/labels.csv"), slurp(ref_dir + "8/labels.csv"));
   EXPECT_EQ(untimed_rounds(dir), untimed_rounds(ref_dir + "8"));
+  // given the rounds it has done, it ends there at once: evaluated again, nothing moved
+  const std::string js8 = slurp(dir + "/summary.json");
+  last = hsbc_alignment::LearningStatus();
+  pid = start_learner(dir, args, true, 8);
+  ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
+  waitpid(pid, &st, 0);
+  EXPECT_EQ(last.state, "done") << last.message;
+  EXPECT_EQ(last.round, 8);
+  const std::string again = slurp(dir + "/summary.json");
+  EXPECT_EQ(again.substr(0, again.find("\"wall_seconds\"")), js8.substr(0, js8.find("\"wall_seconds\"")));
+  EXPECT_FALSE(std::ifstream(dir + "/ended_round8").good());
 }
 
 int main(int argc, char** argv) {
