@@ -88,12 +88,21 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
     return pred();
   };
 
+  // resumes the session and waits for its end; true when the learner says "done" and exits 0
+  int st = 0;
+  auto resume_to_end = [&](int resume_rounds) {
+    last = hsbc_alignment::LearningStatus();
+    const pid_t p = start_learner(dir, args, true, resume_rounds);
+    const bool ended = spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200);
+    waitpid(p, &st, 0);
+    return ended && last.state == "done" && WIFEXITED(st) && WEXITSTATUS(st) == 0;
+  };
+
   pid_t pid = start_learner(dir, args, false);
   ASSERT_GT(pid, 0);
   // kill it in the middle of round 4, after three completed rounds
   ASSERT_TRUE(spin_until([&] { return last.round >= 3 && last.state != "starting"; }, 120)) << last.state;
   kill(pid, SIGKILL);
-  int st = 0;
   waitpid(pid, &st, 0);
   ASSERT_TRUE(WIFSIGNALED(st));
   for (int i = 0; i < 20; ++i) {  // what the killed learner had sent
@@ -116,14 +125,9 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
     std::string line;
     for (int i = 0; i <= killed_after && std::getline(rows, line); ++i) done_rows += line + "\n";
   }
-  last = hsbc_alignment::LearningStatus();
   resumed = true;
-  pid = start_learner(dir, args, true);
-  ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
-  waitpid(pid, &st, 0);
-  ASSERT_EQ(last.state, "done") << last.message;
+  ASSERT_TRUE(resume_to_end(0)) << last.state << ": " << last.message;
   EXPECT_EQ(last.round, 6);
-  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
   // resumed from the checkpoint of the last round completed before the kill (or of the one it was ending), without
   // running a completed round again
   EXPECT_FALSE(first_resumed.state.empty());
@@ -177,11 +181,7 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   EXPECT_EQ(slurp(dir + "/summary.json"), js);
   EXPECT_EQ(slurp(dir + "/learner_args.txt"), args_file);
   EXPECT_EQ(slurp(dir + "/checkpoint.bin"), ck);
-  last = hsbc_alignment::LearningStatus();
-  pid = start_learner(dir, args, true, 8);
-  ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
-  waitpid(pid, &st, 0);
-  ASSERT_EQ(last.state, "done") << last.message;
+  ASSERT_TRUE(resume_to_end(8)) << last.state << ": " << last.message;
   EXPECT_EQ(last.round, 8);
   EXPECT_EQ(last.rounds, 8);
   EXPECT_EQ(slurp(dir + "/ended_round6/summary.json"), js) << "the files of the session's earlier end, kept";
@@ -197,11 +197,7 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
   EXPECT_EQ(untimed_rounds(dir), untimed_rounds(ref_dir + "8"));
   // given the rounds it has done, it ends there at once: evaluated again, nothing moved
   const std::string js8 = slurp(dir + "/summary.json");
-  last = hsbc_alignment::LearningStatus();
-  pid = start_learner(dir, args, true, 8);
-  ASSERT_TRUE(spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200)) << last.state;
-  waitpid(pid, &st, 0);
-  EXPECT_EQ(last.state, "done") << last.message;
+  ASSERT_TRUE(resume_to_end(8)) << last.state << ": " << last.message;
   EXPECT_EQ(last.round, 8);
   const std::string again = slurp(dir + "/summary.json");
   EXPECT_EQ(again.substr(0, again.find("\"wall_seconds\"")), js8.substr(0, js8.find("\"wall_seconds\"")));
