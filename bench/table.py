@@ -237,22 +237,21 @@ def main():
     def kept_dir(outdir):
         return os.path.join(a.keep, os.path.relpath(outdir, a.sessions))
 
+    def copy_kept_files(src, dst):
+        os.makedirs(dst, exist_ok=True)
+        for name in kept_files:
+            if os.path.exists(os.path.join(src, name)):
+                shutil.copyfile(os.path.join(src, name), os.path.join(dst, name))
+
     def keep(outdir):  # a finished session's summary and rounds into the tracked tree, as soon as it is finished
         if a.keep and os.path.exists(os.path.join(outdir, "summary.json")):
-            k = kept_dir(outdir)
-            os.makedirs(k, exist_ok=True)
-            for name in kept_files:
-                if os.path.exists(os.path.join(outdir, name)):
-                    shutil.copyfile(os.path.join(outdir, name), os.path.join(k, name))
+            copy_kept_files(outdir, kept_dir(outdir))
 
     if a.keep:  # sessions finished in an earlier checkout
         for item in todo:
             k = kept_dir(item[3])
             if not os.path.exists(os.path.join(item[3], "summary.json")) and os.path.exists(os.path.join(k, "summary.json")):
-                os.makedirs(item[3], exist_ok=True)
-                for name in kept_files:
-                    if os.path.exists(os.path.join(k, name)):
-                        shutil.copyfile(os.path.join(k, name), os.path.join(item[3], name))
+                copy_kept_files(k, item[3])
 
     def run(item):
         m, e, s, outdir = item
