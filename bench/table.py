@@ -56,15 +56,12 @@ TASKS = {
                  # the paper's B-Pref row (HSBC, its gamma 0.2 = the reference scripts' --err 2: our hsbc-0.3)
                  "bpref": {"mistake:0.2": 122.6, "stoc:5": 93.6, "myopic:0.98": 127.0},
                  "hsbc": (137.8, 137.0, 130.7, 111.3), "bt": (143.3, 101.4, 52.3, 42.8),
-                 "rime": (None, None, 75.1, 81.1), "mae": (None, None, 98.6, 59.9), "tce": (None, None, 73.3, 52.0),
-                 "eval": "MPPI 512/25/0.75 on the ensemble mean, 200 steps"},
+                 "rime": (None, None, 75.1, 81.1), "mae": (None, None, 98.6, 59.9), "tce": (None, None, 73.3, 52.0)},
     "walker": {"oracle": 473.0, "rounds": (81, 121), "seeds": "1-5",
                "hsbc": (459.5, 441.4, 447.1, 417.2), "bt": (444.4, 421.2, 401.9, 277.0),
-               "rime": (None, None, 408.4, 310.2), "mae": (None, None, 425.5, 288.3), "tce": (None, None, 410.8, 345.6),
-               "eval": "the spline sampler 48/30/0.75 (5 knots) on the ensemble mean, 500 steps"},
+               "rime": (None, None, 408.4, 310.2), "mae": (None, None, 425.5, 288.3), "tce": (None, None, 410.8, 345.6)},
     "humanoid": {"oracle": 206.7, "rounds": (101, 151), "seeds": "1-5",
-                 "hsbc": (134.8, 148.0, 117.9, 106.5), "bt": (107.0, 85.6, 84.2, 69.3),
-                 "eval": "the reference MPPI 1024/25/0.75 on the ensemble mean, 300 steps"},
+                 "hsbc": (134.8, 148.0, 117.9, 106.5), "bt": (107.0, 85.6, 84.2, 69.3)},
 }
 CSV_HEADER = ["error", "method", "seeds", "mean", "std", "oracle", "fraction", "pearson", "wall_s"]
 SEED_HEADER = ["error", "method", "seed", "return", "oracle", "fraction", "pearson", "wall_s", "threads",
@@ -150,6 +147,32 @@ def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra)
     if gamma is not None:
         args.append("gamma=" + gamma_text(gamma))
     return args + list(extra)
+
+
+def eval_description(config_dir, task, sets):
+    """The final evaluation's planner as the sessions ran it: the task file's eval_mppi and eval_length, with the
+    run's --set task_overrides.eval_mppi.KEY=V and task_overrides.eval_length=V on top."""
+    path = os.path.join(config_dir, "tasks", task + ".yaml")
+    try:
+        import yaml
+        with open(path) as f:
+            t = yaml.safe_load(f) or {}
+    except Exception as err:  # no PyYAML, no file or a malformed one: the report is still written
+        return "as in %s (not read: %s)" % (path, err)
+    p = {k: str(v) for k, v in (t.get("eval_mppi") or {}).items()}
+    length = str(t.get("eval_length", "?"))
+    for s in sets:
+        k, _, v = s.partition("=")
+        if k.startswith("task_overrides.eval_mppi."):
+            p[k[len("task_overrides.eval_mppi."):]] = v
+        elif k == "task_overrides.eval_length":
+            length = v
+    spline = p.get("method") == "spline"
+    text = "%s %s/%s/%s" % ("the spline sampler" if spline else "MPPI", p.get("samples", "?"), p.get("horizon", "?"),
+                            p.get("sigma", "?"))
+    if spline:
+        text += " (%s knots)" % p.get("knots", "?")
+    return text + " on the ensemble mean, %s steps" % length
 
 
 def stage_times(outdir):
@@ -311,7 +334,7 @@ def main():
              "evaluation: %s, ground-truth return; oracle: the same planner on the ground truth. Command: `%s`. "
              "Wall time per session with the threads it used (sessions run two at a time on 2 cores take about twice "
              "as long); stages: MPPI rollouts / training / final evaluation (learned + oracle), means over seeds." % (
-                 teacher_line, spec["eval"], cmd), "",
+                 teacher_line, eval_description(a.config_dir, a.task, a.set), cmd), "",
              ] + ([a.note, ""] if a.note else []) + [
              "| %s | method | seeds | return (mean ± std) | per seed | oracle | fraction of oracle | paper | pearson "
              "| wall per session (threads) | rollouts / train / final eval |" % ("teacher" if by_teacher else "error"),

@@ -15,15 +15,16 @@ true_reward: walker_walk
 train_length: 150
 eval_length: 500
 segment_length: 50
-# Planners: the spline sampler (see MppiSettings) plans this walker with 1/32 (training) and 1/21 (evaluation) of the
-# reference MPPI's mj_steps. The evaluation's 5 knots over 30 steps get 0.99 of the reference's return on the ground
-# truth over 500 steps and more out of a learned reward than 3 knots (bench/results/oracle_walker.md); 16 training
-# samples learn as well as 32 (bench/results/walker_training_planner.md). samples_per_chunk 8: 2 chunks of 16
-# training samples, 6 of 48 evaluation samples, so that 2 threads share the work evenly.
+# Planners: the spline sampler (see MppiSettings) plans this walker with 1/32 (training) and 1/8 (evaluation) of the
+# reference MPPI's mj_steps. The evaluation's 5 knots over 30 steps get the reference's return on the ground truth
+# over 500 steps; on a learned reward, 5 knots get more than 3, and 128 samples more than 48 (+32 and +49 on two
+# sessions' rewards, +2.7 on the ground truth: bench/results/oracle_walker.md), as the reference's 1024-sample MPPI
+# would. 16 training samples learn as well as 32 (bench/results/walker_training_planner.md). samples_per_chunk 8:
+# 2 chunks of 16 training samples, 16 of 128 evaluation samples, so that 2 threads share the work evenly.
 # The spec's reference: train {samples: 512, horizon: 25, sigma: 1.0}, eval {samples: 1024, horizon: 30, sigma: 0.75},
 # method mppi.
 train_mppi: {method: spline, knots: 3, samples: 16, samples_per_chunk: 8, horizon: 25, sigma: 1.0, lambda: 0.01}
-eval_mppi: {method: spline, knots: 5, samples: 48, samples_per_chunk: 8, horizon: 30, sigma: 0.75, lambda: 0.01}
+eval_mppi: {method: spline, knots: 5, samples: 128, samples_per_chunk: 8, horizon: 30, sigma: 0.75, lambda: 0.01}
 beta: 5
 bt_temperature: 3
 eta: 0.75
