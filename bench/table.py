@@ -149,9 +149,19 @@ def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra)
     return args + list(extra)
 
 
+def describe_evaluation(p, length):
+    """A final evaluation's planner in words, from its settings (strings or numbers)."""
+    spline = str(p.get("method")) == "spline"
+    text = "%s %s/%s/%s" % ("the spline sampler" if spline else "MPPI", p.get("samples", "?"), p.get("horizon", "?"),
+                            p.get("sigma", "?"))
+    if spline:
+        text += " (%s knots)" % p.get("knots", "?")
+    return text + " on the ensemble mean, %s steps" % length
+
+
 def eval_description(config_dir, task, sets):
-    """The final evaluation's planner as the sessions ran it: the task file's eval_mppi and eval_length, with the
-    run's --set task_overrides.eval_mppi.KEY=V and task_overrides.eval_length=V on top."""
+    """The final evaluation's planner as the task file gives it, with the run's --set task_overrides.eval_mppi.KEY=V
+    and task_overrides.eval_length=V on top (for sessions whose summary.json does not name its evaluation)."""
     path = os.path.join(config_dir, "tasks", task + ".yaml")
     try:
         import yaml
@@ -159,20 +169,28 @@ def eval_description(config_dir, task, sets):
             t = yaml.safe_load(f) or {}
     except Exception as err:  # no PyYAML, no file or a malformed one: the report is still written
         return "as in %s (not read: %s)" % (path, err)
-    p = {k: str(v) for k, v in (t.get("eval_mppi") or {}).items()}
-    length = str(t.get("eval_length", "?"))
+    p = dict(t.get("eval_mppi") or {})
+    length = t.get("eval_length", "?")
     for s in sets:
         k, _, v = s.partition("=")
         if k.startswith("task_overrides.eval_mppi."):
             p[k[len("task_overrides.eval_mppi."):]] = v
         elif k == "task_overrides.eval_length":
             length = v
-    spline = p.get("method") == "spline"
-    text = "%s %s/%s/%s" % ("the spline sampler" if spline else "MPPI", p.get("samples", "?"), p.get("horizon", "?"),
-                            p.get("sigma", "?"))
-    if spline:
-        text += " (%s knots)" % p.get("knots", "?")
-    return text + " on the ensemble mean, %s steps" % length
+    return describe_evaluation(p, length)
+
+
+def sessions_evaluation(summaries, fallback):
+    """The final evaluation of a table's sessions, as their summary.json files name it (sessions from before it was
+    named: `fallback`); more than one when they differ, with how many sessions each."""
+    counts = {}
+    for r in summaries:
+        ev = r.get("evaluation")
+        text = describe_evaluation(ev, ev.get("length", "?")) if isinstance(ev, dict) else fallback
+        counts[text] = counts.get(text, 0) + 1
+    if len(counts) <= 1:
+        return next(iter(counts), fallback), False
+    return "; ".join("%s (%d session%s)" % (t, n, "" if n == 1 else "s") for t, n in sorted(counts.items())), True
 
 
 def stage_times(outdir):
@@ -319,6 +337,10 @@ def main():
                           r["wall_seconds"], r.get("threads", ""), st.get("t_rollout"), st.get("t_query"),
                           st.get("t_train"), final_eval, os.path.relpath(outdir, a.sessions)])
 
+    eval_text, mixed_eval = sessions_evaluation([r for rs in results.values() for r in rs],
+                                                eval_description(a.config_dir, a.task, a.set))
+    if mixed_eval:
+        print("table: warning: the sessions were not all evaluated the same way: %s" % eval_text, file=sys.stderr)
     cmd = "bench/table.py --task %s %s --methods %s --seeds %s%s" % (
         a.task, "--teachers " + a.teachers if by_teacher else "--errors " + a.errors, a.methods,
         ",".join(map(str, seeds)), "".join(" --set " + x for x in a.set))
@@ -334,7 +356,7 @@ def main():
              "evaluation: %s, ground-truth return; oracle: the same planner on the ground truth. Command: `%s`. "
              "Wall time per session with the threads it used (sessions run two at a time on 2 cores take about twice "
              "as long); stages: MPPI rollouts / training / final evaluation (learned + oracle), means over seeds." % (
-                 teacher_line, eval_description(a.config_dir, a.task, a.set), cmd), "",
+                 teacher_line, ("SESSIONS EVALUATED DIFFERENTLY: " if mixed_eval else "") + eval_text, cmd), "",
              ] + ([a.note, ""] if a.note else []) + [
              "| %s | method | seeds | return (mean ± std) | per seed | oracle | fraction of oracle | paper | pearson "
              "| wall per session (threads) | rollouts / train / final eval |" % ("teacher" if by_teacher else "error"),

@@ -508,21 +508,26 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
                                     : " (it goes on to round " + std::to_string(rounds) + ")");
   }
   // A session that ended (finish() wrote its summary) and goes on, or will end at another round than that summary's
-  // (a checkpoint before it put back): the files of that end move to ended_roundR/, so that nothing of it is
-  // overwritten and no summary.json stands beside a session still running. The same end evaluated again (other
-  // evaluation settings) replaces them.
+  // (a checkpoint before it put back), or is evaluated again with other settings: the files of that end move to
+  // ended_roundR/, so that nothing of it is overwritten and no summary.json stands beside a session still running.
+  // The same end with the same evaluation (a resume of a finished session) writes the same files again.
   auto exists = [](const std::string& p) {
     struct stat st;
     return ::stat(p.c_str(), &st) == 0;
   };
-  int ended = -1;  // the round of the end summary.json describes
+  int ended = -1;                  // the round of the end summary.json describes
+  bool evaluated_otherwise = false;  // ... with another evaluation than this one's
   if (exists(cfg.output_dir + "/summary.json")) {
     std::ifstream in(cfg.output_dir + "/summary.json");
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     const size_t at = text.find("\"rounds\": ");
     ended = at == std::string::npos ? c.round : std::atoi(text.c_str() + at + 10);
+    // a summary from before summary.json named its evaluation ran with the checkpoint's settings
+    evaluated_otherwise = text.find("\"evaluation\": ") == std::string::npos
+                              ? !eval_changed.empty()
+                              : text.find("\"evaluation\": " + s->evaluation_json() + ",") == std::string::npos;
   }
-  if (ended >= 0 && (s->cfg_.rounds > c.round || ended != c.round)) {
+  if (ended >= 0 && (s->cfg_.rounds > c.round || ended != c.round || evaluated_otherwise)) {
     const std::string base = cfg.output_dir + "/ended_round" + std::to_string(ended);
     std::string kept = base;
     for (int k = 2; exists(kept); ++k) kept = base + "-" + std::to_string(k);  // never over an earlier one

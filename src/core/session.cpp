@@ -488,6 +488,18 @@ SessionSummary Session::finish() {
   return s;
 }
 
+// The planner and length the final evaluation runs with: they may differ from the task file's (overrides, or a
+// finished session resumed with other evaluation settings), and a table must not mix sessions evaluated otherwise.
+std::string Session::evaluation_json() const {
+  const MppiSettings& m = cfg_.task.eval_mppi;
+  std::string j = "{\"method\": " + json_str(m.method) + ", \"samples\": " + std::to_string(m.samples) +
+                  ", \"horizon\": " + std::to_string(m.horizon) + ", \"sigma\": " + json_num(m.sigma) +
+                  ", \"lambda\": " + json_num(m.lambda) + ", \"samples_per_chunk\": " + std::to_string(m.samples_per_chunk);
+  if (m.method == "spline") j += ", \"knots\": " + std::to_string(m.knots);
+  return j + ", \"length\": " + std::to_string(cfg_.task.eval_length) +
+         ", \"oracle\": " + (cfg_.eval_oracle ? "true" : "false") + "}";
+}
+
 void Session::write_outputs(const SessionSummary& s) {
   if (cfg_.output_dir.empty()) return;
   {
@@ -516,6 +528,7 @@ void Session::write_outputs(const SessionSummary& s) {
      << "  \"rounds\": " << s.rounds << ",\n"
      << "  \"labels\": " << s.labels << ",\n"
      << "  \"eval_rollouts\": " << cfg_.eval_rollouts << ",\n"
+     << "  \"evaluation\": " << evaluation_json() << ",\n"
      << "  \"learned_return\": " << json_num(s.learned_return) << ",\n"
      << "  \"learned_return_std\": " << json_num(s.learned_std) << ",\n"
      << "  \"learned_reward_return\": " << json_num(s.learned_reward_return) << ",\n"

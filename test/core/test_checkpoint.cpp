@@ -236,6 +236,21 @@ TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
   EXPECT_EQ(resumed.pearson, direct.pearson);
   EXPECT_EQ(untimed_summary(slurp(b.output_dir + "/summary.json")), untimed_summary(slurp(fresh.output_dir + "/summary.json")));
   EXPECT_EQ(untimed_rounds(b.output_dir), untimed_rounds(fresh.output_dir));
+  // the summary names the evaluation it ran, the earlier end's (kept in ended_round3/) the one before
+  const std::string evaluation = "\"evaluation\": {\"method\": \"spline\", \"samples\": 32, \"horizon\": 10";
+  EXPECT_NE(slurp(b.output_dir + "/summary.json").find(evaluation), std::string::npos) << slurp(b.output_dir + "/summary.json");
+  EXPECT_NE(slurp(b.output_dir + "/summary.json").find("\"knots\": 3, \"length\": 40, \"oracle\": true}"), std::string::npos);
+  EXPECT_NE(slurp(b.output_dir + "/ended_round3/summary.json").find("\"evaluation\": {\"method\": \"mppi\", \"samples\": 64"),
+            std::string::npos) << slurp(b.output_dir + "/ended_round3/summary.json");
+  // the same evaluation again moves nothing and writes the same summary; the first one again keeps the second's end
+  const std::string second = untimed_summary(slurp(b.output_dir + "/summary.json"));
+  Session::resume(b)->finish();
+  EXPECT_EQ(untimed_summary(slurp(b.output_dir + "/summary.json")), second);
+  EXPECT_NE(::access((b.output_dir + "/ended_round3-2").c_str(), F_OK), 0) << "nothing moved";
+  Session::resume(small(a.output_dir, {"rounds=3"}))->finish();
+  EXPECT_EQ(untimed_summary(slurp(b.output_dir + "/ended_round3-2/summary.json")), second);
+  EXPECT_EQ(untimed_summary(slurp(a.output_dir + "/summary.json")),
+            untimed_summary(slurp(b.output_dir + "/ended_round3/summary.json")));
   // a setting of the learning is still refused
   expect_refused(small(a.output_dir, {"rounds=3", "task_overrides.eval_length=40", "hsbc.kappa=4"}),
                  "hsbc.kappa: 3 in the checkpoint, 4 now", "another kappa beside another evaluation");

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """bench/table.py with a stand-in for hsbc_session: a session is kept in the tracked tree (--keep) as soon as it
 finishes, so one that finished before a later session failed (or the run was stopped) is not run again from a new
-checkout; sessions kept there count as finished and are not run; the table is built from them.
+checkout; sessions kept there count as finished and are not run; the table is built from them, and names the
+evaluation their summaries name, or warns when they differ.
 
     /usr/bin/python3 test/scripts/test_table.py     (or through nosetests)
 """
@@ -29,7 +30,10 @@ with open(os.path.join(out, "rounds.csv"), "w") as f:
     f.write("round,t_rollout,t_query,t_train,t_round\n0,1.0,0.1,0.5,2.0\n")
 with open(os.path.join(out, "summary.json"), "w") as f:
     json.dump({"learned_return": 100.0 + int(args["seed"]), "oracle_return": 150.0, "fraction_of_oracle": 0.7,
-               "pearson": 0.9, "wall_seconds": 3.0, "threads": 1}, f)
+               "pearson": 0.9, "wall_seconds": 3.0, "threads": 1,
+               "evaluation": {"method": "mppi", "samples": int(args.get("task_overrides.eval_mppi.samples", 512)),
+                              "horizon": 25, "sigma": 0.75, "lambda": 0.01, "samples_per_chunk": 16, "length": 200,
+                              "oracle": True}}, f)
 '''
 
 
@@ -45,10 +49,15 @@ class Table(unittest.TestCase):
     def tearDown(self):
         shutil.rmtree(self.tmp, ignore_errors=True)
 
-    def table(self, seeds):
+    def table(self, seeds, more=()):
         return subprocess.run([SCRIPT, "--task", "cartpole", "--errors", "20", "--methods", "bt", "--seeds", seeds,
                                "--exe", self.exe, "--sessions", self.sessions, "--keep", self.keep,
-                               "--out", os.path.join(self.tmp, "t.md")], capture_output=True, text=True, timeout=120)
+                               "--out", os.path.join(self.tmp, "t.md")] + list(more),
+                              capture_output=True, text=True, timeout=120)
+
+    def report(self):
+        with open(os.path.join(self.tmp, "t.md"), encoding="utf-8") as f:
+            return f.read()
 
     def calls(self):
         with open(os.path.join(self.tmp, "calls.log")) as f:
@@ -70,10 +79,19 @@ class Table(unittest.TestCase):
         r = self.table("1,3")
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertEqual(self.calls(), ["1", "3"], "the kept seed 1 was run again")
-        with open(os.path.join(self.tmp, "t.md"), encoding="utf-8") as f:
-            row = [l for l in f if l.startswith("| 20 % |")]
+        row = [l for l in self.report().splitlines() if l.startswith("| 20 % |")]
         self.assertEqual(len(row), 1)
         self.assertIn("| 2 | 102.0 ± 1.4 | 101 103 |", row[0])
+
+    def test_the_table_names_its_sessions_evaluation_and_warns_when_they_differ(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        self.assertIn("final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps,", self.report())
+        self.assertNotIn("EVALUATED DIFFERENTLY", self.report())
+        r = self.table("1,3", ["--set", "task_overrides.eval_mppi.samples=64"])  # seed 1 reused, seed 3 with 64
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("not all evaluated the same way", r.stderr)
+        self.assertIn("SESSIONS EVALUATED DIFFERENTLY: MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 session); "
+                      "MPPI 64/25/0.75 on the ensemble mean, 200 steps (1 session)", self.report())
 
 
 if __name__ == "__main__":

@@ -181,6 +181,8 @@ class Session {
   static std::string labels_csv_header();
   static std::string labels_csv_row(const LabeledQuery& l);
   EvalSettings eval_settings() const;
+  /// summary.json's "evaluation": the planner, length and oracle setting the final evaluation runs with
+  std::string evaluation_json() const;
   uint64_t eval_seed() const { return eval_seed(cfg_.seed); }
   SessionConfig cfg_;
   std::shared_ptr<const Task> task_;
