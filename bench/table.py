@@ -156,7 +156,10 @@ def describe_evaluation(p, length):
                             p.get("sigma", "?"))
     if spline:
         text += " (%s knots)" % p.get("knots", "?")
-    return text + " on the ensemble mean, %s steps" % length
+    text += " on the ensemble mean, %s steps" % length
+    if str(p.get("rollouts", 1)) != "1":
+        text += ", %s rollouts" % p["rollouts"]
+    return text
 
 
 def eval_description(config_dir, task, sets):
@@ -181,16 +184,26 @@ def eval_description(config_dir, task, sets):
 
 
 def sessions_evaluation(summaries, fallback):
-    """The final evaluation of a table's sessions, as their summary.json files name it (sessions from before it was
-    named: `fallback`); more than one when they differ, with how many sessions each."""
+    """The final evaluation of a table's sessions, as their summary.json files name it; sessions from before it was
+    named are described by `fallback` (the task file's) and marked so. More than one when they differ (in any
+    setting), with how many sessions each."""
     counts = {}
     for r in summaries:
         ev = r.get("evaluation")
-        text = describe_evaluation(ev, ev.get("length", "?")) if isinstance(ev, dict) else fallback
-        counts[text] = counts.get(text, 0) + 1
-    if len(counts) <= 1:
-        return next(iter(counts), fallback), False
-    return "; ".join("%s (%d session%s)" % (t, n, "" if n == 1 else "s") for t, n in sorted(counts.items())), True
+        if isinstance(ev, dict):
+            key = json.dumps(ev, sort_keys=True)
+            text = describe_evaluation(ev, ev.get("length", "?"))
+        else:
+            key = text = fallback + " (as the task file gives it: the sessions' summary.json does not name it)"
+        counts.setdefault(key, [text, 0])[1] += 1
+    if not counts:
+        return fallback, False
+    texts = [t for t, _ in counts.values()]
+    if len(counts) == 1:
+        return texts[0], False
+    if len(set(texts)) < len(texts):  # they differ beyond what the words say: show the settings
+        return "; ".join("%s (%d session%s)" % (k, n, "" if n == 1 else "s") for k, (_, n) in sorted(counts.items())), True
+    return "; ".join("%s (%d session%s)" % (t, n, "" if n == 1 else "s") for t, n in sorted(counts.values())), True
 
 
 def stage_times(outdir):

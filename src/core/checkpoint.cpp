@@ -522,10 +522,9 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     const size_t at = text.find("\"rounds\": ");
     ended = at == std::string::npos ? c.round : std::atoi(text.c_str() + at + 10);
-    // a summary from before summary.json named its evaluation ran with the checkpoint's settings
-    evaluated_otherwise = text.find("\"evaluation\": ") == std::string::npos
-                              ? !eval_changed.empty()
-                              : text.find("\"evaluation\": " + s->evaluation_json() + ",") == std::string::npos;
+    // a summary from before summary.json named its evaluation may be another's (an earlier evaluation again did not
+    // write the checkpoint): kept whenever it would be written anew
+    evaluated_otherwise = text.find("\"evaluation\": " + s->evaluation_json() + ",") == std::string::npos;
   }
   if (ended >= 0 && (s->cfg_.rounds > c.round || ended != c.round || evaluated_otherwise)) {
     const std::string base = cfg.output_dir + "/ended_round" + std::to_string(ended);

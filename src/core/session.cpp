@@ -496,8 +496,9 @@ std::string Session::evaluation_json() const {
                   ", \"horizon\": " + std::to_string(m.horizon) + ", \"sigma\": " + json_num(m.sigma) +
                   ", \"lambda\": " + json_num(m.lambda) + ", \"samples_per_chunk\": " + std::to_string(m.samples_per_chunk);
   if (m.method == "spline") j += ", \"knots\": " + std::to_string(m.knots);
-  return j + ", \"length\": " + std::to_string(cfg_.task.eval_length) +
-         ", \"oracle\": " + (cfg_.eval_oracle ? "true" : "false") + "}";
+  return j + ", \"length\": " + std::to_string(cfg_.task.eval_length) + ", \"rollouts\": " +
+         std::to_string(cfg_.eval_rollouts) + ", \"oracle\": " +
+         (cfg_.eval_oracle && task_->has_true_reward() ? "true" : "false") + "}";
 }
 
 void Session::write_outputs(const SessionSummary& s) {

@@ -239,7 +239,7 @@ TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
   // the summary names the evaluation it ran, the earlier end's (kept in ended_round3/) the one before
   const std::string evaluation = "\"evaluation\": {\"method\": \"spline\", \"samples\": 32, \"horizon\": 10";
   EXPECT_NE(slurp(b.output_dir + "/summary.json").find(evaluation), std::string::npos) << slurp(b.output_dir + "/summary.json");
-  EXPECT_NE(slurp(b.output_dir + "/summary.json").find("\"knots\": 3, \"length\": 40, \"oracle\": true}"), std::string::npos);
+  EXPECT_NE(slurp(b.output_dir + "/summary.json").find("\"knots\": 3, \"length\": 40, \"rollouts\": 1, \"oracle\": true}"), std::string::npos);
   EXPECT_NE(slurp(b.output_dir + "/ended_round3/summary.json").find("\"evaluation\": {\"method\": \"mppi\", \"samples\": 64"),
             std::string::npos) << slurp(b.output_dir + "/ended_round3/summary.json");
   // the same evaluation again moves nothing and writes the same summary; the first one again keeps the second's end
@@ -251,6 +251,19 @@ TEST(Checkpoint, OtherEvaluationSettingsReevaluateTheSameSession) {
   EXPECT_EQ(untimed_summary(slurp(b.output_dir + "/ended_round3-2/summary.json")), second);
   EXPECT_EQ(untimed_summary(slurp(a.output_dir + "/summary.json")),
             untimed_summary(slurp(b.output_dir + "/ended_round3/summary.json")));
+  // another number of evaluation rollouts alone is another evaluation too
+  const std::string first = untimed_summary(slurp(a.output_dir + "/summary.json"));
+  Session::resume(small(a.output_dir, {"rounds=3", "eval_rollouts=2"}))->finish();
+  EXPECT_EQ(untimed_summary(slurp(a.output_dir + "/ended_round3-3/summary.json")), first);
+  EXPECT_NE(slurp(a.output_dir + "/summary.json").find("\"rollouts\": 2, \"oracle\": true}"), std::string::npos);
+  // a summary that does not name its evaluation (an earlier build's) is kept whenever it would be written anew
+  std::string old_style = slurp(a.output_dir + "/summary.json");
+  const size_t at = old_style.find("  \"evaluation\": ");
+  ASSERT_NE(at, std::string::npos);
+  old_style.erase(at, old_style.find('\n', at) + 1 - at);
+  std::ofstream(a.output_dir + "/summary.json") << old_style;
+  Session::resume(small(a.output_dir, {"rounds=3", "eval_rollouts=2"}))->finish();
+  EXPECT_EQ(slurp(a.output_dir + "/ended_round3-4/summary.json"), old_style);
   // a setting of the learning is still refused
   expect_refused(small(a.output_dir, {"rounds=3", "task_overrides.eval_length=40", "hsbc.kappa=4"}),
                  "hsbc.kappa: 3 in the checkpoint, 4 now", "another kappa beside another evaluation");

@@ -93,6 +93,21 @@ class Table(unittest.TestCase):
         self.assertIn("SESSIONS EVALUATED DIFFERENTLY: MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 session); "
                       "MPPI 64/25/0.75 on the ensemble mean, 200 steps (1 session)", self.report())
 
+    def test_sessions_that_do_not_name_their_evaluation_are_marked_and_count_as_another(self):
+        self.assertEqual(self.table("1,3").returncode, 0)
+        path = os.path.join(self.sessions, "cartpole", "bt_e2", "seed3", "summary.json")
+        with open(path) as f:
+            summary = json.load(f)
+        del summary["evaluation"]  # as an earlier build wrote it
+        with open(path, "w") as f:
+            json.dump(summary, f)
+        r = self.table("1,3", ["--set", "task_overrides.eval_mppi.samples=64", "--report-only"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("not all evaluated the same way", r.stderr)
+        self.assertIn("MPPI 64/25/0.75 on the ensemble mean, 200 steps (as the task file gives it: the sessions' "
+                      "summary.json does not name it) (1 session)", self.report())
+        self.assertIn("MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 session)", self.report())
+
 
 if __name__ == "__main__":
     unittest.main()

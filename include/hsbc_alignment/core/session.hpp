@@ -165,8 +165,9 @@ class Session {
   /// file is changed. rounds > 0 sets the session's length anew, whatever cfg.rounds and the checkpoint's say (no
   /// round depends on how many follow it): more than done go on as a session started with them would have (its
   /// rounds.csv but an eval_every evaluation on the old or the new last round), as many as done end it where it is
-  /// (finish() evaluates it), fewer are refused. A session that had ended and goes on moves the files of that end
-  /// (summary.json, ensemble.txt, evaluation.gif, learning_curve.png) to ended_roundR/. note (if given) says what
+  /// (finish() evaluates it), fewer are refused. A session that had ended and goes on, or is evaluated again with other
+  /// evaluation settings, moves the files of that end (summary.json, ensemble.txt, evaluation.gif,
+  /// learning_curve.png) to ended_roundR/. note (if given) says what
   /// was done, for the log.
   static std::unique_ptr<Session> resume(const SessionConfig& cfg, std::string* note = nullptr, int rounds = 0);
   /// Whether dir holds a session (a checkpoint, or a rounds.csv): a fresh one there is refused.
