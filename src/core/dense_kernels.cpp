@@ -5,15 +5,10 @@
 #include <stdexcept>
 #include <string>
 
-// The kernels reproduce the summation order of Eigen 3.4's float block-panel kernel for the instruction set Eigen
-// itself vectorises with: AVX-512 (16-float packets) or AVX2 with FMA (8-float packets). Elsewhere, or with another
-// Eigen, Eigen's own products run, and give Eigen's bits.
-#if EIGEN_WORLD_VERSION == 3 && EIGEN_MAJOR_VERSION == 4
-#if defined(EIGEN_VECTORIZE_AVX512)
-#define HSBC_FUSED_KERNELS 512
-#elif defined(EIGEN_VECTORIZE_AVX2) && defined(EIGEN_VECTORIZE_FMA)
-#define HSBC_FUSED_KERNELS 256
-#endif
+// The kernels reproduce the summation order of Eigen 3.4's AVX-512 float kernel: built only where Eigen itself
+// vectorises with AVX-512 and is that version (elsewhere Eigen's own products run, and give Eigen's bits).
+#if defined(EIGEN_VECTORIZE_AVX512) && EIGEN_WORLD_VERSION == 3 && EIGEN_MAJOR_VERSION == 4
+#define HSBC_FUSED_KERNELS 1
 #endif
 
 #if HSBC_FUSED_KERNELS
@@ -29,7 +24,7 @@
 namespace hsbc {
 namespace kernels {
 
-#if HSBC_FUSED_KERNELS == 512
+#if HSBC_FUSED_KERNELS
 
 bool available() { return true; }
 
@@ -143,164 +138,16 @@ bool add_product_bt(const float* A, const float* B, int ldb, int cols, int depth
   return true;
 }
 
-#elif HSBC_FUSED_KERNELS == 256
-
-bool available() { return true; }
-
-namespace {
-
-// With 8-float packets Eigen's kernel takes a panel's rows 24 at a time (3 packets: its 3pX4 and 3pX1 micro-kernels)
-// and then 16 (2 packets: 2pX4, 2pX1); each sums every output element in one fused multiply-add chain over k,
-// started from zero, in k order. Only its 1-packet micro-kernel (rows left over by those two) splits the chain in
-// two: the 64 rows here never reach it (64 = 24 + 24 + 16), nor do the row blocks eigen_blocks() allows. So any
-// tiling gives Eigen's bits; the kernels take 16 rows by 4 columns at a time (8 accumulators).
-constexpr int kPacket = 8;
-
-// The P-packet rows starting at A (column i at A + 64 i) times columns j..j+Q-1 of X (X(i, j) = x(j, i)), summed over
-// depth k into c[q][p], then handed to store(j + q, c[q]).
-template <int P, int Q, class X>
-inline __attribute__((always_inline)) void chains(const float* A, int k, const X& x, int j, __m256 (&c)[Q][P]) {
-  for (int q = 0; q < Q; ++q)
-    for (int p = 0; p < P; ++p) c[q][p] = _mm256_setzero_ps();
-  for (int i = 0; i < k; ++i) {
-    const float* a = A + static_cast<size_t>(i) * kRows;
-    __m256 w[P];
-    for (int p = 0; p < P; ++p) w[p] = _mm256_loadu_ps(a + kPacket * p);
-    for (int q = 0; q < Q; ++q) {
-      const __m256 xb = _mm256_set1_ps(x(j + q, i));
-      for (int p = 0; p < P; ++p) c[q][p] = _mm256_fmadd_ps(w[p], xb, c[q][p]);
-    }
-  }
-}
-
-// The 64 x n product A X over depth k (A: 64 x k, column i at A + 64 i), handed to store(j, row, c, P): column j's P
-// packets from row `row` on.
-template <class X, class Store>
-inline void product64(const float* A, int k, int n, X&& x, Store&& store) {
-  const int n4 = n / 4 * 4;
-  for (int j = 0; j < n4; j += 4) {
-    for (int row = 0; row < kRows; row += 16) {
-      __m256 c[4][2];
-      chains<2, 4>(A + row, k, x, j, c);
-      for (int q = 0; q < 4; ++q) store(j + q, row, c[q], 2);
-    }
-  }
-  for (int j = n4; j < n; ++j) {  // the remaining columns, one at a time (the same chains)
-    for (int row = 0; row < kRows; row += 16) {
-      __m256 c[1][2];
-      chains<2, 1>(A + row, k, x, j, c);
-      store(j, row, c[0], 2);
-    }
-  }
-}
-
-void check_args(int k, int ldx, int n, const char* who) {
-  if (k < 1 || ldx < k || n < 2) throw std::invalid_argument(std::string(who) + ": needs k >= 1, ldx >= k and n >= 2");
-}
-
-// Eigen's blocking of a 64 x cols product over `depth` (GeneralMatrixMatrix.h: one thread, l3 blocking): kc, the
-// depth of a block, whose sum it adds to the output; false where its row blocks would leave rows to the 1-packet
-// micro-kernel (a block of s rows does unless s mod 24 is 0 or 16).
-bool eigen_blocks(int depth, int cols, int& kc) {
-  Eigen::Index k = depth, m = kRows, nc = cols;
-  Eigen::internal::computeProductBlockingSizes<float, float, 1, Eigen::Index>(k, m, nc, 1);
-  if (k < 1 || m < 1) return false;
-  for (Eigen::Index r = 0; r < kRows; r += m) {
-    const Eigen::Index s = std::min<Eigen::Index>(m, kRows - r) % 24;
-    if (s != 0 && s != 16) return false;
-  }
-  kc = static_cast<int>(k);
-  return true;
-}
-
-// out (64 x n) = A X over depth k, as Eigen's `out.noalias() = A * X` sums it, block by block of the depth; then
-// finish(j, row, v, P) on each column's packets. Used when a product is split in depth blocks (not at the sizes of
-// the reward networks' layers, but Eigen could): the blocks' sums go through out.
-template <class X, class Finish>
-void blocked_product64(const float* A, int k, int n, int kc, X&& x, float* out, Finish&& finish) {
-  for (int k0 = 0; k0 < k; k0 += kc) {
-    const int kb = std::min(kc, k - k0);
-    const auto xs = [&x, k0](int j, int i) { return x(j, k0 + i); };
-    product64(A + static_cast<size_t>(k0) * kRows, kb, n, xs, [&](int j, int row, const __m256* c, int P) {
-      float* o = out + static_cast<size_t>(j) * kRows + row;
-      for (int p = 0; p < P; ++p)  // Eigen adds a block as fma(sum, 1, out): the same single rounding as out + sum
-        _mm256_storeu_ps(o + kPacket * p, k0 == 0 ? c[p] : _mm256_add_ps(_mm256_loadu_ps(o + kPacket * p), c[p]));
-    });
-  }
-  for (int j = 0; j < n; ++j) {
-    __m256 v[kRows / kPacket];
-    float* o = out + static_cast<size_t>(j) * kRows;
-    for (int p = 0; p < kRows / kPacket; ++p) v[p] = _mm256_loadu_ps(o + kPacket * p);
-    finish(j, 0, v, kRows / kPacket);
-  }
-}
-
-}  // namespace
-
-void relu_layer(const float* W, const float* b, int k, const float* x, int ldx, int n, float* out) {
-  check_args(k, ldx, n, "kernels::relu_layer");
-  const __m256 z = _mm256_setzero_ps();
-  const auto col = [x, ldx](int j, int i) { return x[static_cast<size_t>(j) * ldx + i]; };
-  const auto store = [&](int j, int row, const __m256* c, int P) {
-    float* o = out + static_cast<size_t>(j) * kRows + row;
-    // Eigen's cwiseMax(0) is _mm256_max_ps(0, v): v when v is NaN, as here
-    for (int p = 0; p < P; ++p)
-      _mm256_storeu_ps(o + kPacket * p,
-                       _mm256_max_ps(z, _mm256_add_ps(c[p], _mm256_loadu_ps(b + row + kPacket * p))));
-  };
-  int kc = 0;
-  if (eigen_blocks(k, n, kc) && kc >= k)
-    product64(W, k, n, col, store);
-  else
-    blocked_product64(W, k, n, std::max(kc, 1), col, out, store);
-}
-
-void masked_layer(const float* Wt, const float* x, const float* mask, int n, float* out) {
-  check_args(kRows, kRows, n, "kernels::masked_layer");
-  const __m256 z = _mm256_setzero_ps();
-  const auto col = [x](int j, int i) { return x[static_cast<size_t>(j) * kRows + i]; };
-  const auto store = [&](int j, int row, const __m256* c, int P) {
-    const size_t off = static_cast<size_t>(j) * kRows + row;
-    for (int p = 0; p < P; ++p) {  // select(v, 0): v where mask > 0 (false for NaN), +0 elsewhere
-      const __m256 keep = _mm256_cmp_ps(_mm256_loadu_ps(mask + off + kPacket * p), z, _CMP_GT_OQ);
-      _mm256_storeu_ps(out + off + kPacket * p, _mm256_and_ps(keep, c[p]));
-    }
-  };
-  int kc = 0;
-  if (eigen_blocks(kRows, n, kc) && kc >= kRows)
-    product64(Wt, kRows, n, col, store);
-  else
-    blocked_product64(Wt, kRows, n, std::max(kc, 1), col, out, store);
-}
-
-bool add_product_bt(const float* A, const float* B, int ldb, int cols, int depth, float* C) {
-  if (cols < 2 || depth < 1 || ldb < cols) return false;
-  int kc = 0;
-  if (!eigen_blocks(depth, cols, kc)) return false;
-  for (int k0 = 0; k0 < depth; k0 += kc) {
-    const int kb = std::min(kc, depth - k0);
-    const float* Bb = B + static_cast<size_t>(k0) * ldb;
-    const auto col = [Bb, ldb](int j, int i) { return Bb[j + static_cast<size_t>(ldb) * i]; };
-    product64(A + static_cast<size_t>(k0) * kRows, kb, cols, col, [&](int j, int row, const __m256* c, int P) {
-      float* o = C + static_cast<size_t>(j) * kRows + row;
-      // Eigen adds a block as fma(sum, 1, C): the same single rounding as C + sum
-      for (int p = 0; p < P; ++p)
-        _mm256_storeu_ps(o + kPacket * p, _mm256_add_ps(_mm256_loadu_ps(o + kPacket * p), c[p]));
-    });
-  }
-  return true;
-}
-
-#else  // neither AVX-512 nor AVX2 with FMA (or another Eigen): callers use Eigen
+#else  // no AVX-512 (or another Eigen): callers use Eigen
 
 bool available() { return false; }
 
 void relu_layer(const float*, const float*, int, const float*, int, int, float*) {
-  throw std::logic_error("kernels::relu_layer: not built (no AVX-512 or AVX2, or not Eigen 3.4); check kernels::available()");
+  throw std::logic_error("kernels::relu_layer: not built (no AVX-512 or not Eigen 3.4); check kernels::available()");
 }
 
 void masked_layer(const float*, const float*, const float*, int, float*) {
-  throw std::logic_error("kernels::masked_layer: not built (no AVX-512 or AVX2, or not Eigen 3.4); check kernels::available()");
+  throw std::logic_error("kernels::masked_layer: not built (no AVX-512 or not Eigen 3.4); check kernels::available()");
 }
 
 bool add_product_bt(const float*, const float*, int, int, int, float*) { return false; }

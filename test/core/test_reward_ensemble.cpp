@@ -130,7 +130,7 @@ TEST(RewardEnsemble, FusedKernelsGiveEigensBitsInEveryPass) {
   // last n % 4 columns and a single column take other paths in Eigen) and input width, and for inputs that are a
   // block of a larger matrix (column stride > d). Otherwise sessions would change with the build.
   RewardEnsemble probe(2, 6, 1);
-  if (!probe.uses_kernels()) GTEST_SKIP() << "this build has no fused kernels (neither AVX-512 nor AVX2 with FMA): Eigen only";
+  if (!probe.uses_kernels()) GTEST_SKIP() << "this build has no fused kernels (no AVX-512): Eigen only";
   int compared = 0;
   for (int d : {1, 6, 7, 8, 23, 74}) {
     RewardEnsemble fast(2, d, 100 + d), eigen = fast;
@@ -142,9 +142,7 @@ TEST(RewardEnsemble, FusedKernelsGiveEigensBitsInEveryPass) {
       Eigen::Matrix<float, 1, Eigen::Dynamic> c(1, n);
       for (int i = 0; i < n; ++i) c[i] = 0.01f * static_cast<float>(i % 13 - 6);
       auto compare = [&](const Eigen::Ref<const MatrixXf>& x, const char* what) {
-        if (n >= 2) {
-          ASSERT_EQ(x.outerStride(), what[0] == 's' ? d + 3 : d);
-        }
+        if (n >= 2) ASSERT_EQ(x.outerStride(), what[0] == 's' ? d + 3 : d);
         MlpWorkspace wf, we;
         AlignedFloats gf(fast.num_params(), 0.f), ge(fast.num_params(), 0.f);
         fast.forward(1, x, wf);

@@ -6,13 +6,12 @@
 // column once, where Eigen's product zero-fills the output, packs both operands, multiplies, and a second pass adds
 // the bias and clamps.
 //
-// Bitwise equal to the Eigen expressions they replace (Eigen 3.4, float, AVX-512 or AVX2 with FMA): every output
-// element is summed in the order Eigen's block-panel kernel sums it for that instruction set (one fused
-// multiply-add chain over k; with AVX-512, for rows 48-63 of the columns that fill whole groups of 4, the even and
-// the odd k in two chains added at the end, as its one-packet micro-kernel does). test_reward_ensemble checks the
-// equality over many column counts, so a session gives the same results, bit for bit, with or without them. Built
-// only where Eigen 3.4 vectorises with AVX-512 or AVX2 and FMA (HSBC_NATIVE on a CPU that has them); available()
-// says so, and callers otherwise use Eigen.
+// Bitwise equal to the Eigen expressions they replace (Eigen 3.4, float, AVX-512): every output element is summed
+// in the order Eigen's block-panel kernel sums it (one fused multiply-add chain over k; for rows 48-63 of the
+// columns that fill whole groups of 4, the even and the odd k in two chains added at the end, as its one-packet
+// micro-kernel does). test_reward_ensemble checks the equality over many column counts, so a session gives the same
+// results, bit for bit, with or without them. Built only where Eigen 3.4 vectorises with AVX-512 (HSBC_NATIVE on a
+// CPU that has it); available() says so, and callers otherwise use Eigen.
 namespace hsbc {
 namespace kernels {
 
