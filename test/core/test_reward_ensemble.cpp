@@ -142,7 +142,9 @@ TEST(RewardEnsemble, FusedKernelsGiveEigensBitsInEveryPass) {
       Eigen::Matrix<float, 1, Eigen::Dynamic> c(1, n);
       for (int i = 0; i < n; ++i) c[i] = 0.01f * static_cast<float>(i % 13 - 6);
       auto compare = [&](const Eigen::Ref<const MatrixXf>& x, const char* what) {
-        if (n >= 2) ASSERT_EQ(x.outerStride(), what[0] == 's' ? d + 3 : d);
+        if (n >= 2) {
+          ASSERT_EQ(x.outerStride(), what[0] == 's' ? d + 3 : d);
+        }
         MlpWorkspace wf, we;
         AlignedFloats gf(fast.num_params(), 0.f), ge(fast.num_params(), 0.f);
         fast.forward(1, x, wf);
