@@ -17,9 +17,9 @@ eval_length: 500
 segment_length: 50
 # Planners: the spline sampler (see MppiSettings) plans this walker with 1/32 (training) and 1/8 (evaluation) of the
 # reference MPPI's mj_steps. The evaluation's 5 knots over 30 steps get the reference's return on the ground truth
-# over 500 steps; on a learned reward, 5 knots get more than 3, and 128 samples more than 48 (+32 and +49 on two
-# sessions' rewards, +2.7 on the ground truth: bench/results/oracle_walker.md), as the reference's 1024-sample MPPI
-# would. 16 training samples learn as well as 32 (bench/results/walker_training_planner.md). samples_per_chunk 8:
+# over 500 steps; on a learned reward, 5 knots get more than 3, and 128 samples more than 48 (+0.06 to +0.10 of the
+# oracle on four sessions' rewards, +0.006 on the ground truth: bench/results/oracle_walker.md), as the reference's
+# 1024-sample MPPI would. 16 training samples learn as well as 32 (bench/results/walker_training_planner.md). samples_per_chunk 8:
 # 2 chunks of 16 training samples, 16 of 128 evaluation samples, so that 2 threads share the work evenly.
 # The spec's reference: train {samples: 512, horizon: 25, sigma: 1.0}, eval {samples: 1024, horizon: 30, sigma: 0.75},
 # method mppi.
