@@ -3,10 +3,12 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <optional>
 #include <set>
 #include <stdexcept>
+#include <system_error>
 #include <utility>
 #include <vector>
 
@@ -280,7 +282,20 @@ std::string default_config_dir() {
   return env && *env ? std::string(env) : std::string(HSBC_SOURCE_CONFIG_DIR);
 }
 
-TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path); }
+namespace {
+// a task file's path as provenance names it: absolute, links resolved
+std::string absolute_task_path(const std::string& path) {
+  std::error_code ec;
+  const std::filesystem::path p = std::filesystem::weakly_canonical(path, ec);
+  return ec ? path : p.string();
+}
+}  // namespace
+
+TaskSpec load_task_file(const std::string& path) {
+  TaskSpec t = task_from_node(load_yaml(path), path);
+  t.source_file = absolute_task_path(path);
+  return t;
+}
 
 RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name) {
   const YAML::Node root = load_yaml(path);
@@ -337,6 +352,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
         }
       }
       c.task = task_from_node(t, task_source);
+      c.task.source_file = absolute_task_path(task_file);
     }
   }
   r.get("method", c.method);

@@ -516,6 +516,7 @@ void Session::write_outputs(const SessionSummary& s) {
   std::ofstream js(tmp);
   js << "{\n"
      << "  \"task\": " << json_str(cfg_.task.name) << ",\n"
+     << "  \"task_file\": " << json_str(cfg_.task.source_file) << ",\n"
      << "  \"method\": " << json_str(cfg_.method) << ",\n"
      << "  \"teacher\": " << json_str(cfg_.teacher) << ",\n"
      << "  \"answerers\": [" << answerers << "],\n"

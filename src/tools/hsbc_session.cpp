@@ -113,9 +113,10 @@ int main(int argc, char** argv) {
     const int rounds = session.config().rounds;  // resume_rounds' when it set them
     char gamma[32];
     std::snprintf(gamma, sizeof gamma, "%.3g", cfg.gamma);
-    std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%s seed=%llu rounds=%d threads=%d M=%d N=%d\n",
+    std::printf("hsbc_session: task=%s method=%s teacher=%s gamma=%s seed=%llu rounds=%d threads=%d M=%d N=%d%s%s\n",
                 cfg.task.name.c_str(), cfg.method.c_str(), cfg.teacher.c_str(), cfg.gamma_auto ? "auto" : gamma,
-                static_cast<unsigned long long>(cfg.seed), rounds, cfg.threads, cfg.members, cfg.batch_size);
+                static_cast<unsigned long long>(cfg.seed), rounds, cfg.threads, cfg.members, cfg.batch_size,
+                cfg.task.source_file.empty() ? "" : " task file ", cfg.task.source_file.c_str());
     std::fflush(stdout);
     auto on_round = [&](const hsbc::RoundRecord& r) {
       char est[96] = "";

@@ -3,6 +3,7 @@
 // people is the rostest no_reward_session.test.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 
@@ -188,6 +189,9 @@ TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   EXPECT_NE(r.output.find("final: learned return"), std::string::npos) << r.output;
   const std::string summary = read(out + "/summary.json");
   EXPECT_NE(summary.find("\"task\": \"reacher\""), std::string::npos) << summary;
+  const std::string reacher_file = std::filesystem::canonical(kConfig + "/tasks/reacher.yaml").string();
+  EXPECT_NE(summary.find("\"task_file\": \"" + reacher_file + "\""), std::string::npos) << summary;
+  EXPECT_NE(r.output.find("task file " + reacher_file), std::string::npos) << r.output;
   EXPECT_NE(summary.find("\"ground_truth\": true"), std::string::npos) << summary;
   EXPECT_EQ(summary.find("\"oracle_return\": null"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"labels\": 40"), std::string::npos) << summary;

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 
 #include "hsbc_alignment/config/config_loader.hpp"
@@ -38,6 +39,9 @@ std::string write_tmp(const std::string& name, const std::string& text) {
 TEST(Config, DefaultSessionLoads) {
   const SessionConfig c = load_session(kConfig + "/session.yaml", {}, kConfig);
   EXPECT_EQ(c.task.name, "cartpole");
+  // the task file it came from, absolute (summary.json names it: the provenance of a session's task)
+  const std::string cartpole_file = std::filesystem::canonical(kConfig + "/tasks/cartpole.yaml").string();
+  EXPECT_EQ(c.task.source_file, cartpole_file);
   EXPECT_EQ(c.method, "hsbc");
   EXPECT_EQ(c.members, 16);
   EXPECT_EQ(c.batch_size, 10);
@@ -60,6 +64,8 @@ TEST(Config, OverridesApply) {
   EXPECT_EQ(c.task.train_mppi.samples, 32);
   EXPECT_EQ(c.task.train_mppi.horizon, 25);  // the rest of the task block is kept
   EXPECT_EQ(c.teacher, "stoc:5+mistake:0.1");
+  // overridden task fields keep the file they were loaded from
+  EXPECT_EQ(c.task.source_file, std::filesystem::canonical(kConfig + "/tasks/walker.yaml").string());
 }
 
 TEST(Config, BadValuesNameTheField) {

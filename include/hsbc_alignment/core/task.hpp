@@ -81,6 +81,7 @@ struct CameraSpec {
 
 struct TaskSpec {
   std::string name;
+  std::string source_file;          // the task file it was loaded from ("" when made in code); provenance only
   std::string model_file;           // absolute, or relative to the directory of the file that named it
   double timestep = 0.0;            // overrides the model's option timestep when > 0 (0: the model's)
   int frame_skip = 1;               // mj_steps per control step
