@@ -156,8 +156,18 @@ RewardExpressionSpec reward_from_node(const YAML::Node& n, const Source& file, c
   return e;
 }
 
+namespace {
+// a task file's path as provenance names it: absolute, links resolved
+std::string absolute_task_path(const std::string& path) {
+  std::error_code ec;
+  const std::filesystem::path p = std::filesystem::weakly_canonical(path, ec);
+  return ec ? path : p.string();
+}
+}  // namespace
+
 TaskSpec task_from_node(const YAML::Node& root, const Source& file) {
   TaskSpec t;
+  t.source_file = absolute_task_path(file.file);
   Reader r(root, file, "task");
   r.get("name", t.name, true);
   r.get("model_file", t.model_file, true);
@@ -282,20 +292,7 @@ std::string default_config_dir() {
   return env && *env ? std::string(env) : std::string(HSBC_SOURCE_CONFIG_DIR);
 }
 
-namespace {
-// a task file's path as provenance names it: absolute, links resolved
-std::string absolute_task_path(const std::string& path) {
-  std::error_code ec;
-  const std::filesystem::path p = std::filesystem::weakly_canonical(path, ec);
-  return ec ? path : p.string();
-}
-}  // namespace
-
-TaskSpec load_task_file(const std::string& path) {
-  TaskSpec t = task_from_node(load_yaml(path), path);
-  t.source_file = absolute_task_path(path);
-  return t;
-}
+TaskSpec load_task_file(const std::string& path) { return task_from_node(load_yaml(path), path); }
 
 RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name) {
   const YAML::Node root = load_yaml(path);
@@ -352,7 +349,6 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
         }
       }
       c.task = task_from_node(t, task_source);
-      c.task.source_file = absolute_task_path(task_file);
     }
   }
   r.get("method", c.method);
