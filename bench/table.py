@@ -24,7 +24,9 @@ row at a time:
 
 Finished sessions' summary.json and rounds.csv are also kept in bench/results/sessions/ (--keep) as each finishes (a run
 stopped or failed later keeps them too), which git tracks:
-a new checkout counts them as finished, so a table built over several working sessions is not run twice.
+a new checkout counts them as finished, so a table built over several working sessions is not run twice. A finished
+session is reused only with the settings this command gives it: one whose summary.json records others (another --set,
+a changed default; hsbc_session --print-settings gives the command's) is refused, with the settings that differ.
 
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
 the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
@@ -147,6 +149,48 @@ def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra)
     if gamma is not None:
         args.append("gamma=" + gamma_text(gamma))
     return args + list(extra)
+
+
+EVAL_SETTINGS = ("task.eval_length", "eval_rollouts", "eval_oracle")  # and task.eval_mppi.*: as checkpoint.hpp's
+
+
+def is_evaluation_setting(key):
+    return key.startswith("task.eval_mppi.") or key in EVAL_SETTINGS
+
+
+def settings_mismatches(exe, finished, env):
+    """Finished sessions whose recorded settings (summary.json "settings") differ from what this command would run
+    them with, as 'DIR: KEY X there, Y now; ...' lines; how many sessions could not be checked and why; and the keys
+    only one side has (a build that added or retired a setting), which are not compared. The evaluation's settings
+    are left out (the report names each session's evaluation and warns when they differ)."""
+    wrong, unchecked, why, unknown = [], 0, "", set()
+    by_args = {}
+    for args, seed, outdir, summary in finished:
+        if not isinstance(summary.get("settings"), dict):
+            unchecked += 1  # written before summaries recorded their settings
+            continue
+        by_args.setdefault(tuple(a for a in args if not a.startswith("seed=") and not a.startswith("output_dir=")),
+                           []).append((args, seed, outdir, summary["settings"]))
+    for group in by_args.values():
+        args = group[0][0]
+        p = subprocess.run([args[0], "--print-settings"] + list(args[1:]), capture_output=True, text=True, env=env)
+        try:
+            expected = json.loads(p.stdout)["settings"] if p.returncode == 0 else None
+        except (ValueError, KeyError, TypeError):
+            expected = None
+        if expected is None:
+            unchecked += len(group)
+            why = "%s --print-settings failed (%s)" % (args[0], (p.stderr.strip().splitlines() or ["rc %d" % p.returncode])[-1])
+            continue
+        for _, seed, outdir, got in group:
+            want = dict(expected, seed=str(seed))
+            diff = ["%s: %s there, %s now" % (k, got[k], want[k]) for k in sorted(set(want) & set(got))
+                    if not is_evaluation_setting(k) and got[k] != want[k]]
+            if diff:
+                wrong.append("%s: %s" % (outdir, "; ".join(diff)))
+            # a setting one side does not know (a build that added or retired it) is not a difference
+            unknown.update(k for k in set(want) ^ set(got) if not is_evaluation_setting(k))
+    return wrong, unchecked, why, sorted(unknown)
 
 
 def describe_evaluation(p, length):
@@ -306,6 +350,28 @@ def main():
             k = kept_dir(item[3])
             if not os.path.exists(os.path.join(item[3], "summary.json")) and os.path.exists(os.path.join(k, "summary.json")):
                 copy_kept_files(k, item[3])
+
+    if not a.report_only or os.access(a.exe, os.X_OK):  # a finished session of other settings is never reused
+        finished = []
+        for m, e, s, outdir in todo:
+            try:
+                with open(os.path.join(outdir, "summary.json")) as f:
+                    finished.append((session_args(a.exe, a.config_dir, a.task, m, e, s, outdir, a.threads, a.set), s,
+                                     outdir, json.load(f)))
+            except (OSError, ValueError):
+                continue
+        wrong, unchecked, why, unknown = settings_mismatches(a.exe, finished, env)
+        if wrong:
+            sys.exit("table: finished sessions with other settings than this command gives them; they would be "
+                     "mixed into its rows:\n  %s\nmove them away, or give this command its own --sessions and --keep "
+                     "directories" % "\n  ".join(wrong))
+        if unchecked:
+            print("table: note: the settings of %d finished session%s not checked against this command's: %s" % (
+                unchecked, " was" if unchecked == 1 else "s were",
+                why or "their summary.json does not record them (an earlier build wrote it)"), file=sys.stderr)
+        if unknown:
+            print("table: note: settings known to this build or to finished sessions' but not both, not compared: %s" %
+                  ", ".join(unknown), file=sys.stderr)
 
     def run(item):
         m, e, s, outdir = item

@@ -57,6 +57,13 @@ std::string json_str(const std::string& s) {
 constexpr uint64_t kRolloutStream = 0x524F4C4C;
 }  // namespace
 
+std::string settings_json(const SessionConfig& c, const Task& task) {
+  std::string j = "\"build\": " + json_str(checkpoint_build()) + ", \"settings\": {";
+  const Settings s = checkpoint_settings(c, task);
+  for (size_t i = 0; i < s.size(); ++i) j += (i ? ", " : "") + json_str(s[i].first) + ": " + json_str(s[i].second);
+  return j + "}";
+}
+
 void SessionConfig::validate() const {
   task.validate();
   if (!find_learner(method)) learner_settings(method);  // throws "method: unknown method 'x' (registered: ...)"
@@ -539,7 +546,8 @@ void Session::write_outputs(const SessionSummary& s) {
      << "  \"pearson\": " << json_num(s.pearson) << ",\n"
      << "  \"final_survivors\": " << s.final_survivors << ",\n"
      << "  \"label_agreement\": " << json_num(s.label_agreement) << ",\n"
-     << "  \"wall_seconds\": " << json_num(s.wall_seconds) << "\n"
+     << "  \"wall_seconds\": " << json_num(s.wall_seconds) << ",\n"
+     << "  " << settings_json(cfg_, *task_) << "\n"
      << "}\n";
   js.close();
   std::rename(tmp.c_str(), (cfg_.output_dir + "/summary.json").c_str());

@@ -1,6 +1,9 @@
 // hsbc_session: a complete learning session without ROS.
 //   hsbc_session [--config FILE] [key=value ...] [resume=true [resume_rounds=N]] [stop_after=K]
 //   hsbc_session --learners      every learner (method) with its settings keys, defaults and what they do
+//   hsbc_session --print-settings [--config FILE] [key=value ...]
+//                                what decides the results of that session (its build and every setting, as summary.json
+//                                records them), as JSON, without running it
 // Keys as in config/session.yaml (task, method, teacher, gamma, seed, rounds, threads, output_dir, ...).
 // resume=true continues the session in output_dir from its checkpoint (or starts it when there is none); without
 // it, an output_dir that already holds a session is refused. resume_rounds=N gives the resumed session N rounds in
@@ -27,6 +30,7 @@ namespace {
 void usage() {
   std::cerr << "usage: hsbc_session [--config FILE] [key=value ...] [resume=true [resume_rounds=N]] [stop_after=K]\n"
                "       hsbc_session --learners    (the methods, each with its settings: METHOD.KEY=VALUE)\n"
+               "       hsbc_session --print-settings [--config FILE] [key=value ...]   (the settings, as JSON; runs nothing)\n"
                "  e.g. hsbc_session --config config/session.yaml task=cartpole method=hsbc teacher=flips:2 gamma=0.2 \\\n"
                "       seed=1 rounds=51 threads=2 output_dir=sessions/run1\n"
                "  gamma=auto: HSBC cuts by its own estimate of the share of false labels (src/core/learners/gamma_auto.md)\n"
@@ -57,7 +61,7 @@ std::string fmt_time(double s) {
 int main(int argc, char** argv) {
   const auto t_start = std::chrono::steady_clock::now();
   std::string config;
-  bool resume = false;
+  bool resume = false, print_settings = false;
   long stop_after = -1, resume_rounds = 0;
   std::vector<std::string> overrides;
   for (int i = 1; i < argc; ++i) {
@@ -68,6 +72,8 @@ int main(int argc, char** argv) {
     } else if (a == "--learners") {
       std::cout << hsbc::describe_learners();
       return 0;
+    } else if (a == "--print-settings") {
+      print_settings = true;
     } else if (a == "--config") {
       if (i + 1 >= argc) {
         std::cerr << "hsbc_session: --config needs a file\n";
@@ -90,6 +96,11 @@ int main(int argc, char** argv) {
   }
   try {
     const hsbc::SessionConfig cfg = hsbc::load_session(config, overrides, hsbc::default_config_dir());
+    if (print_settings) {
+      const hsbc::Task task(cfg.task);
+      std::cout << "{" << hsbc::settings_json(cfg, task) << "}\n";
+      return 0;
+    }
     if (cfg.teacher == "none")
       throw std::invalid_argument("teacher: 'none' leaves the answers to people, and hsbc_session asks its own teacher; "
                                   "run the ROS session instead (roslaunch hsbc_alignment learn.launch teacher:=none) "

@@ -180,10 +180,17 @@ TEST(BringYourOwnRobot, ABrokenTaskFileIsRefusedWithTheReason) {
 TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   const std::string out = ::testing::TempDir() + "/byo_reacher";
   run_command("rm -rf " + out);  // a fresh session (hsbc_session refuses a directory that holds one)
-  const RunResult r = run_command(std::string(HSBC_SESSION_EXE) + " --config " + kConfig +
-                                  "/session.yaml task=reacher rounds=4 members=8 max_rollouts_per_round=3 "
-                                  "task_overrides.random_rounds=2 task_overrides.eval_length=60 eval_clip=false "
-                                  "output_dir=" + out);
+  const std::string args = " --config " + kConfig +
+                           "/session.yaml task=reacher rounds=4 members=8 max_rollouts_per_round=3 "
+                           "task_overrides.random_rounds=2 task_overrides.eval_length=60 eval_clip=false output_dir=" + out;
+  // --print-settings names what decides the results, and runs nothing
+  const RunResult settings = run_command(std::string(HSBC_SESSION_EXE) + " --print-settings" + args);
+  ASSERT_EQ(settings.status, 0) << settings.output;
+  EXPECT_FALSE(std::filesystem::exists(out)) << "--print-settings made the output directory";
+  for (const char* want : {"{\"build\": \"compiler ", "\"settings\": {\"task\": \"reacher\", \"task.fingerprint\": ",
+                           "\"task.eval_length\": \"60\"", "\"members\": \"8\"", "\"hsbc.max_steps\": \""})
+    EXPECT_NE(settings.output.find(want), std::string::npos) << want << " in\n" << settings.output;
+  const RunResult r = run_command(std::string(HSBC_SESSION_EXE) + args);
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("task=reacher"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("final: learned return"), std::string::npos) << r.output;
@@ -195,6 +202,9 @@ TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   EXPECT_NE(summary.find("\"ground_truth\": true"), std::string::npos) << summary;
   EXPECT_EQ(summary.find("\"oracle_return\": null"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"labels\": 40"), std::string::npos) << summary;
+  // the summary records the same build and settings, so that a table can tell a session of other settings
+  const std::string printed = settings.output.substr(0, settings.output.find_last_not_of("}\n") + 2);
+  EXPECT_NE(summary.find("  " + printed.substr(1) + "\n}"), std::string::npos) << printed << "\nin\n" << summary;
   // the learning curves, drawn from rounds.csv and summary.json
   EXPECT_NE(r.output.find("learning_curve.png"), std::string::npos) << r.output;
   EXPECT_EQ(read(out + "/learning_curve.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));

@@ -2,7 +2,8 @@
 """bench/table.py with a stand-in for hsbc_session: a session is kept in the tracked tree (--keep) as soon as it
 finishes, so one that finished before a later session failed (or the run was stopped) is not run again from a new
 checkout; sessions kept there count as finished and are not run; the table is built from them, and names the
-evaluation their summaries name, or warns when they differ.
+evaluation their summaries name, or warns when they differ; a finished session of other settings than the command's
+is refused, not reused.
 
     /usr/bin/python3 test/scripts/test_table.py     (or through nosetests)
 """
@@ -17,10 +18,16 @@ import unittest
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, "bench", "table.py")
 
-# Writes a finished session's files into output_dir, or fails for seed=2; logs each call beside itself.
+# Writes a finished session's files into output_dir, or fails for seed=2; logs each call beside itself. With
+# --print-settings it prints the settings (two of them) that its summary.json records, and runs nothing.
 FAKE = r'''#!/usr/bin/python3
 import json, os, sys
 args = dict(a.split("=", 1) for a in sys.argv[1:] if "=" in a)
+settings = {"seed": args["seed"], "hsbc.max_steps": args.get("hsbc.max_steps", "500"),
+            "task.eval_mppi.samples": args.get("task_overrides.eval_mppi.samples", "512")}
+if "--print-settings" in sys.argv:
+    print(json.dumps({"build": "fake", "settings": settings}))
+    sys.exit(0)
 with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "calls.log"), "a") as log:
     log.write(args["seed"] + "\n")
 if args["seed"] == "2":
@@ -33,7 +40,7 @@ with open(os.path.join(out, "summary.json"), "w") as f:
                "pearson": 0.9, "wall_seconds": 3.0, "threads": 1,
                "evaluation": {"method": "mppi", "samples": int(args.get("task_overrides.eval_mppi.samples", 512)),
                               "horizon": 25, "sigma": 0.75, "lambda": 0.01, "samples_per_chunk": 16, "length": 200,
-                              "oracle": True}}, f)
+                              "oracle": True}, "build": "fake", "settings": settings}, f)
 '''
 
 
@@ -62,6 +69,15 @@ class Table(unittest.TestCase):
     def calls(self):
         with open(os.path.join(self.tmp, "calls.log")) as f:
             return f.read().split()
+
+    def edit_summary(self, seed, edit):
+        """Rewrites a finished session's summary.json through edit(summary), e.g. as an earlier build wrote it."""
+        path = os.path.join(self.sessions, "cartpole", "bt_e2", "seed%d" % seed, "summary.json")
+        with open(path) as f:
+            summary = json.load(f)
+        edit(summary)
+        with open(path, "w") as f:
+            json.dump(summary, f)
 
     def test_a_finished_session_is_kept_before_a_later_one_fails(self):
         r = self.table("1,2")
@@ -95,18 +111,51 @@ class Table(unittest.TestCase):
 
     def test_sessions_that_do_not_name_their_evaluation_are_marked_and_count_as_another(self):
         self.assertEqual(self.table("1,3").returncode, 0)
-        path = os.path.join(self.sessions, "cartpole", "bt_e2", "seed3", "summary.json")
-        with open(path) as f:
-            summary = json.load(f)
-        del summary["evaluation"]  # as an earlier build wrote it
-        with open(path, "w") as f:
-            json.dump(summary, f)
+        def edit(summary):
+            del summary["evaluation"]  # as an earlier build wrote it
+        self.edit_summary(3, edit)
         r = self.table("1,3", ["--set", "task_overrides.eval_mppi.samples=64", "--report-only"])
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertIn("not all evaluated the same way", r.stderr)
         self.assertIn("MPPI 64/25/0.75 on the ensemble mean, 200 steps (as the task file gives it: the sessions' "
                       "summary.json does not name it) (1 session)", self.report())
         self.assertIn("MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 session)", self.report())
+
+    def test_a_finished_session_of_other_settings_is_refused_and_kept(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        r = self.table("1,3", ["--set", "hsbc.max_steps=1500"])  # seed 1 was run with 500
+        self.assertNotEqual(r.returncode, 0, "a session of other settings was mixed into the row")
+        self.assertIn("other settings", r.stderr)
+        self.assertIn(os.path.join("bt_e2", "seed1") + ": hsbc.max_steps: 500 there, 1500 now", r.stderr)
+        self.assertEqual(self.calls(), ["1"], "a session was run although the table was refused")
+        self.assertTrue(os.path.exists(os.path.join(self.sessions, "cartpole", "bt_e2", "seed1", "summary.json")))
+        r = self.table("1,3", ["--set", "hsbc.max_steps=1500", "--report-only"])  # the report is not built either
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("other settings", r.stderr)
+        r = self.table("1,3", ["--set", "hsbc.max_steps=500"])  # the same settings, named: reused, seed 3 run
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(self.calls(), ["1", "3"])
+
+    def test_sessions_that_do_not_record_their_settings_are_reused_with_a_note(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        def edit(summary):
+            del summary["settings"]  # as an earlier build wrote it
+        self.edit_summary(1, edit)
+        r = self.table("1", ["--set", "hsbc.max_steps=1500"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("settings of 1 finished session was not checked", r.stderr)
+        self.assertEqual(self.calls(), ["1"])
+
+    def test_a_setting_only_one_build_knows_is_named_and_not_compared(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        def edit(summary):
+            del summary["settings"]["hsbc.max_steps"]  # a build before that setting, with one retired since
+            summary["settings"]["hsbc.old_knob"] = "7"
+        self.edit_summary(1, edit)
+        r = self.table("1", ["--set", "hsbc.max_steps=1500"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("not both, not compared: hsbc.max_steps, hsbc.old_knob", r.stderr)
+        self.assertEqual(self.calls(), ["1"])
 
 
 if __name__ == "__main__":

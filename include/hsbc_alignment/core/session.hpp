@@ -102,6 +102,11 @@ struct SessionSummary {
 
 struct SessionCheckpoint;  // checkpoint.hpp
 
+/// What decides a session's results, as JSON object members: "build": checkpoint_build(), "settings": {"KEY":
+/// "VALUE", ...} from checkpoint_settings(). summary.json carries them, and `hsbc_session --print-settings` prints
+/// them for a command line without running it, so that a table can tell a finished session of other settings.
+std::string settings_json(const SessionConfig& c, const Task& task);
+
 class Session {
  public:
   explicit Session(const SessionConfig& cfg);
