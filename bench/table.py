@@ -354,6 +354,8 @@ def main():
     if not a.report_only or os.access(a.exe, os.X_OK):  # a finished session of other settings is never reused
         finished = []
         for m, e, s, outdir in todo:
+            if any(f[2] == outdir for f in finished):  # one session can serve two methods (hsbc-ref and hsbc-0.3 at 20 %)
+                continue
             try:
                 with open(os.path.join(outdir, "summary.json")) as f:
                     finished.append((session_args(a.exe, a.config_dir, a.task, m, e, s, outdir, a.threads, a.set), s,
