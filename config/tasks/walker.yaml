@@ -32,5 +32,7 @@ random_rounds: 5
 segment_pairs_per_traj: 2
 camera: {track_body: torso, distance: 3, azimuth: 90, elevation: -10}   # rendered query clips: follows the walker
 # HSBC members train up to hsbc.max_steps before the filter judges them (no patience cut-off): with the walker's
-# 23 features a member often needs the whole budget to meet the 0 % cut (bench/results/walker_patience0.md).
-learner_defaults: {hsbc: {patience: 0}}
+# 23 features a member often needs the whole budget to meet the 0 % cut (bench/results/walker_patience0.md), and
+# 1500 steps learned a better reward than 500 on 4 of 5 seeds (0.961 against 0.916 of the oracle at 0 %), for about
+# 1.4 times the training time (bench/results/walker_max_steps.md).
+learner_defaults: {hsbc: {patience: 0, max_steps: 1500}}
