@@ -26,7 +26,8 @@ Finished sessions' summary.json and rounds.csv are also kept in bench/results/se
 stopped or failed later keeps them too), which git tracks:
 a new checkout counts them as finished, so a table built over several working sessions is not run twice. A finished
 session is reused only with the settings this command gives it: one whose summary.json records others (another --set,
-a changed default; hsbc_session --print-settings gives the command's) is refused, with the settings that differ.
+a changed default; hsbc_session --print-settings gives the command's) is refused, with the settings that differ;
+the evaluation's settings (those --print-settings lists as evaluation_settings) may differ, and the report says so.
 
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
 the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
@@ -151,11 +152,14 @@ def session_args(exe, config_dir, task, method, e, seed, outdir, threads, extra)
     return args + list(extra)
 
 
-EVAL_SETTINGS = ("task.eval_length", "eval_rollouts", "eval_oracle")  # and task.eval_mppi.*: as checkpoint.hpp's
-
-
-def is_evaluation_setting(key):
-    return key.startswith("task.eval_mppi.") or key in EVAL_SETTINGS
+def evaluation_settings(printed):
+    """The keys that only the final evaluation reads, as a build's --print-settings names them
+    ("evaluation_settings"). Builds before it named them (the frozen walker table build, f345d58) print none: for
+    those, the evaluation settings of that build (task.eval_mppi.*, task.eval_length, eval_rollouts, eval_oracle)."""
+    if isinstance(printed.get("evaluation_settings"), list):
+        return set(printed["evaluation_settings"])
+    return {k for k in printed["settings"]
+            if k.startswith("task.eval_mppi.") or k in ("task.eval_length", "eval_rollouts", "eval_oracle")}
 
 
 def settings_mismatches(exe, finished, env):
@@ -175,8 +179,9 @@ def settings_mismatches(exe, finished, env):
         args = group[0][0]
         p = subprocess.run([args[0], "--print-settings"] + list(args[1:]), capture_output=True, text=True, env=env)
         try:
-            expected = json.loads(p.stdout)["settings"] if p.returncode == 0 else None
-        except (ValueError, KeyError, TypeError):
+            printed = json.loads(p.stdout) if p.returncode == 0 else None
+            expected, evaluation = (printed["settings"], evaluation_settings(printed)) if printed else (None, None)
+        except (ValueError, KeyError, TypeError, AttributeError):
             expected = None
         if expected is None:
             unchecked += len(group)
@@ -185,11 +190,11 @@ def settings_mismatches(exe, finished, env):
         for _, seed, outdir, got in group:
             want = dict(expected, seed=str(seed))
             diff = ["%s: %s there, %s now" % (k, got[k], want[k]) for k in sorted(set(want) & set(got))
-                    if not is_evaluation_setting(k) and got[k] != want[k]]
+                    if k not in evaluation and got[k] != want[k]]
             if diff:
                 wrong.append("%s: %s" % (outdir, "; ".join(diff)))
             # a setting one side does not know (a build that added or retired it) is not a difference
-            unknown.update(k for k in set(want) ^ set(got) if not is_evaluation_setting(k))
+            unknown.update(k for k in set(want) ^ set(got) if k not in evaluation)
     return wrong, unchecked, why, sorted(unknown)
 
 

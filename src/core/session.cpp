@@ -61,7 +61,14 @@ std::string settings_json(const SessionConfig& c, const Task& task) {
   std::string j = "\"build\": " + json_str(checkpoint_build()) + ", \"settings\": {";
   const Settings s = checkpoint_settings(c, task);
   for (size_t i = 0; i < s.size(); ++i) j += (i ? ", " : "") + json_str(s[i].first) + ": " + json_str(s[i].second);
-  return j + "}";
+  j += "}, \"evaluation_settings\": [";
+  bool first = true;
+  for (const auto& kv : s) {
+    if (!is_evaluation_setting(kv.first)) continue;
+    j += (first ? "" : ", ") + json_str(kv.first);
+    first = false;
+  }
+  return j + "]";
 }
 
 void SessionConfig::validate() const {

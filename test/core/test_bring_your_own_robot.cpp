@@ -188,7 +188,9 @@ TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   ASSERT_EQ(settings.status, 0) << settings.output;
   EXPECT_FALSE(std::filesystem::exists(out)) << "--print-settings made the output directory";
   for (const char* want : {"{\"build\": \"compiler ", "\"settings\": {\"task\": \"reacher\", \"task.fingerprint\": ",
-                           "\"task.eval_length\": \"60\"", "\"members\": \"8\"", "\"hsbc.max_steps\": \""})
+                           "\"task.eval_length\": \"60\"", "\"members\": \"8\"", "\"hsbc.max_steps\": \"",
+                           "\"evaluation_settings\": [\"task.eval_length\", \"task.eval_mppi.samples\", ",
+                           "\"task.eval_mppi.knots\", \"eval_rollouts\", \"eval_oracle\"]}"})
     EXPECT_NE(settings.output.find(want), std::string::npos) << want << " in\n" << settings.output;
   const RunResult r = run_command(std::string(HSBC_SESSION_EXE) + args);
   ASSERT_EQ(r.status, 0) << r.output;
@@ -203,8 +205,8 @@ TEST(BringYourOwnRobot, ASessionWithASyntheticTeacherRunsOnTheExample) {
   EXPECT_EQ(summary.find("\"oracle_return\": null"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"labels\": 40"), std::string::npos) << summary;
   // the summary records the same build and settings, so that a table can tell a session of other settings
-  const std::string printed = settings.output.substr(0, settings.output.find_last_not_of("}\n") + 2);
-  EXPECT_NE(summary.find("  " + printed.substr(1) + "\n}"), std::string::npos) << printed << "\nin\n" << summary;
+  const std::string printed = settings.output.substr(1, settings.output.rfind('}') - 1);  // inside the outer braces
+  EXPECT_NE(summary.find("  " + printed + "\n}"), std::string::npos) << printed << "\nin\n" << summary;
   // the learning curves, drawn from rounds.csv and summary.json
   EXPECT_NE(r.output.find("learning_curve.png"), std::string::npos) << r.output;
   EXPECT_EQ(read(out + "/learning_curve.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));

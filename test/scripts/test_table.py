@@ -19,14 +19,19 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SCRIPT = os.path.join(ROOT, "bench", "table.py")
 
 # Writes a finished session's files into output_dir, or fails for seed=2; logs each call beside itself. With
-# --print-settings it prints the settings (two of them) that its summary.json records, and runs nothing.
+# --print-settings it prints the settings that its summary.json records and the evaluation's keys among them
+# (FAKE_EVALUATION_SETTINGS, comma-separated; "none": as a build that does not name them), and runs nothing.
 FAKE = r'''#!/usr/bin/python3
 import json, os, sys
 args = dict(a.split("=", 1) for a in sys.argv[1:] if "=" in a)
 settings = {"seed": args["seed"], "hsbc.max_steps": args.get("hsbc.max_steps", "500"),
             "task.eval_mppi.samples": args.get("task_overrides.eval_mppi.samples", "512")}
 if "--print-settings" in sys.argv:
-    print(json.dumps({"build": "fake", "settings": settings}))
+    printed = {"build": "fake", "settings": settings}
+    evaluation = os.environ.get("FAKE_EVALUATION_SETTINGS", "task.eval_mppi.samples")
+    if evaluation != "none":
+        printed["evaluation_settings"] = evaluation.split(",")
+    print(json.dumps(printed))
     sys.exit(0)
 with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "calls.log"), "a") as log:
     log.write(args["seed"] + "\n")
@@ -56,11 +61,14 @@ class Table(unittest.TestCase):
     def tearDown(self):
         shutil.rmtree(self.tmp, ignore_errors=True)
 
-    def table(self, seeds, more=()):
+    def table(self, seeds, more=(), evaluation_settings=None):
+        env = dict(os.environ)
+        if evaluation_settings is not None:
+            env["FAKE_EVALUATION_SETTINGS"] = evaluation_settings
         return subprocess.run([SCRIPT, "--task", "cartpole", "--errors", "20", "--methods", "bt", "--seeds", seeds,
                                "--exe", self.exe, "--sessions", self.sessions, "--keep", self.keep,
                                "--out", os.path.join(self.tmp, "t.md")] + list(more),
-                              capture_output=True, text=True, timeout=120)
+                              capture_output=True, text=True, timeout=120, env=env)
 
     def report(self):
         with open(os.path.join(self.tmp, "t.md"), encoding="utf-8") as f:
@@ -135,6 +143,23 @@ class Table(unittest.TestCase):
         r = self.table("1,3", ["--set", "hsbc.max_steps=500"])  # the same settings, named: reused, seed 3 run
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertEqual(self.calls(), ["1", "3"])
+
+    def test_the_build_names_the_evaluation_settings_that_may_differ(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        # a build that counted hsbc.max_steps among the evaluation's settings: seed 1 is reused, not refused
+        r = self.table("1", ["--set", "hsbc.max_steps=1500"], "task.eval_mppi.samples,hsbc.max_steps")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(self.calls(), ["1"])
+        # and one that does not count the evaluation's samples: another sample count is another setting
+        r = self.table("1", ["--set", "task_overrides.eval_mppi.samples=64"], "")
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("task.eval_mppi.samples: 512 there, 64 now", r.stderr)
+        # a build that names none (before --print-settings did): the evaluation settings as they were then
+        r = self.table("1", ["--set", "task_overrides.eval_mppi.samples=64", "--report-only"], "none")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        r = self.table("1", ["--set", "hsbc.max_steps=1500", "--report-only"], "none")
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("hsbc.max_steps: 500 there, 1500 now", r.stderr)
 
     def test_sessions_that_do_not_record_their_settings_are_reused_with_a_note(self):
         self.assertEqual(self.table("1").returncode, 0)

@@ -103,8 +103,10 @@ struct SessionSummary {
 struct SessionCheckpoint;  // checkpoint.hpp
 
 /// What decides a session's results, as JSON object members: "build": checkpoint_build(), "settings": {"KEY":
-/// "VALUE", ...} from checkpoint_settings(). summary.json carries them, and `hsbc_session --print-settings` prints
-/// them for a command line without running it, so that a table can tell a finished session of other settings.
+/// "VALUE", ...} from checkpoint_settings(), and "evaluation_settings": ["KEY", ...], those of its keys that only
+/// the final evaluation reads (is_evaluation_setting: a resume may change them). summary.json carries them, and
+/// `hsbc_session --print-settings` prints them for a command line without running it, so that a table can tell a
+/// finished session of other settings.
 std::string settings_json(const SessionConfig& c, const Task& task);
 
 class Session {
