@@ -22,6 +22,8 @@ eval_rollouts: 1
 eval_oracle: true         # also plan on the ground-truth reward (when the task has one): fraction_of_oracle
 eval_clip: true           # render the final evaluation rollout to <output_dir>/evaluation.gif
 noise: {start: 0.2, decay: 0.002, floor: 0.02}
-# The learner's own settings keep their defaults unless given here, in a section named after the method, e.g.
+# The learner's own settings keep the task's learner_defaults, or else their built-in defaults, unless given here, in
+# a section named after the method, e.g.
 #   hsbc: {max_steps: 200, trainer: reference}
-# or as overrides (hsbc.max_steps=200). `hsbc_session --learners` lists every learner's keys with defaults.
+# or as overrides (hsbc.max_steps=200). `hsbc_session --learners` lists every learner's keys with their built-in
+# defaults; `hsbc_session --print-settings task=walker` prints the values a session would use.
