@@ -201,6 +201,54 @@ TEST(GammaAuto, TheAllowanceStaysWithinAutoMaxGamma) {
   }
 }
 
+// Few false labels estimated (an allowance of at most auto_full_training of the latest batch): the active-set
+// trainer trains members up to max_steps, patience off; with more, patience applies, as it always does with a fixed
+// gamma or auto_full_training 0.
+TEST(GammaAuto, FewFalseLabelsTurnPatienceOff) {
+  EXPECT_EQ(HsbcSettings().auto_full_training, 0.0) << "off by default";
+  for (const int flipped : {0, 1, 3}) {
+    SCOPED_TRACE(std::to_string(flipped) + " false labels per batch");
+    HsbcSettings s = auto_settings();
+    s.auto_full_training = 0.2;
+    s.patience = 1;
+    HsbcLearner l(kD, s, 5, nullptr);
+    EXPECT_EQ(l.patience_now(), 1) << "no batch yet";
+    Rng rng(11);
+    int64_t id = 0;
+    for (int k = 0; k < 30; ++k) {
+      l.add_batch(batch(10, flipped, rng, id));
+      l.update(k);
+    }
+    ASSERT_EQ(l.allowed_misfits(10), flipped + 1);
+    EXPECT_EQ(l.patience_now(), flipped + 1 <= 2 ? 0 : 1);
+    HsbcLearner never = l;
+    never.mutable_settings().auto_full_training = 0;
+    EXPECT_EQ(never.patience_now(), 1);
+    // A batch whose every label is against the order the others teach: its cut cannot be met, the shortfall stops
+    // falling, and patience 1 leaves the members to the filter at once, while patience off trains them on.
+    const auto against = batch(10, 10, rng, id);
+    l.add_batch(against);
+    never.add_batch(against);
+    const int full = l.train(30).steps_run, stopped = never.train(30).steps_run;
+    if (flipped + 1 <= 2)
+      EXPECT_GT(full, stopped);
+    else
+      EXPECT_EQ(full, stopped);
+  }
+  HsbcSettings fixed;  // a fixed gamma of one vote of slack: patience as set
+  fixed.members = 4;
+  fixed.auto_full_training = 0.2;
+  fixed.gamma = 0.1;
+  fixed.patience = 7;
+  HsbcLearner f(kD, fixed, 3, nullptr);
+  Rng rng(2);
+  int64_t id = 0;
+  f.add_batch(batch(10, 0, rng, id));
+  f.update(0);
+  EXPECT_EQ(f.allowed_misfits(10), 1);
+  EXPECT_EQ(f.patience_now(), 7);
+}
+
 // What a checkpoint keeps: the probe's parameters and the estimate; restored onto the same labels, every cut and
 // the next round come out the same.
 TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
@@ -265,7 +313,8 @@ TEST(GammaAuto, SessionSettings) {
   EXPECT_FALSE(load_session(cd + "/session.yaml", {"gamma=0.4"}, cd).gamma_auto);
   for (const std::string bad : {"gamma=automatic", "gamma=1.5", "hsbc.auto_gamma=1", "hsbc.auto_members=1",
                                 "hsbc.auto_z=-1", "hsbc.auto_max_gamma=0", "hsbc.auto_max_gamma=1",
-                                "hsbc.auto_max_gamma=-0.1"}) {
+                                "hsbc.auto_max_gamma=-0.1", "hsbc.auto_full_training=1",
+                                "hsbc.auto_full_training=-0.1"}) {
     try {
       load_session(cd + "/session.yaml", {bad}, cd).validate();
       ADD_FAILURE() << "accepted: " << bad;

@@ -48,7 +48,8 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
       .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)")
-      .add("auto_max_gamma", auto_max_gamma, "gamma auto: the largest gamma it sets (a member may contradict at most this share of a batch, at least one label)");
+      .add("auto_max_gamma", auto_max_gamma, "gamma auto: the largest gamma it sets (a member may contradict at most this share of a batch, at least one label)")
+      .add("auto_full_training", auto_full_training, "gamma auto: while the gamma it sets is at most this, members train up to max_steps (patience off); 0: never, e.g. 0.2");
   p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
       .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
       .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");
@@ -77,6 +78,7 @@ void HsbcSettings::validate() const {
   if (!(auto_share > 0 && auto_share <= 1)) bad("hsbc.auto_share", "must be in (0, 1]");
   if (!(auto_quantile >= 0 && auto_quantile <= 1)) bad("hsbc.auto_quantile", "must be in [0, 1]");
   if (!(auto_max_gamma > 0 && auto_max_gamma < 1)) bad("hsbc.auto_max_gamma", "must be in (0, 1)");
+  if (!(auto_full_training >= 0 && auto_full_training < 1)) bad("hsbc.auto_full_training", "must be in [0, 1)");
 }
 
 HsbcSettings HsbcSettings::in(const LearnerContext& c) const {
@@ -175,6 +177,13 @@ int HsbcLearner::allowed_misfits(int n) const {
   // keep its estimate up.
   const int cap = std::max(1, static_cast<int>(std::floor(s_.auto_max_gamma * n + 1e-9)));
   return std::min(std::max(auto_allowed_misfits(estimate_.upper, n), spread), cap);
+}
+
+int HsbcLearner::patience_now() const {
+  if (!s_.gamma_auto || s_.auto_full_training <= 0 || packed_.empty()) return s_.patience;
+  const int n = packed_.back().pairs();
+  const bool few_false = allowed_misfits(n) <= static_cast<int>(std::floor(s_.auto_full_training * n + 1e-9));
+  return few_false ? 0 : s_.patience;
 }
 
 void HsbcLearner::recut() {

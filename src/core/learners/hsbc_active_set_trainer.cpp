@@ -6,7 +6,7 @@
 // of the met batches' terms, taken at the check, is added to every step, so met cuts stay in the objective as in
 // the reference. A check also runs every check_every steps and as soon as every trained batch meets its cut. A
 // member with nothing live is saturated (more steps would not move it); one whose shortfall has not improved for
-// `patience` checks is left to the filter.
+// `patience` checks is left to the filter (patience_now(): none under gamma auto while few labels are false).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -48,6 +48,7 @@ double HsbcLearner::train_active_set(int m, int& steps) {
   bool met_pending = false;   // dout holds the met batches' dL/dR from the last check, not yet back-propagated
   MatrixXf xlive;
   double loss = 0;
+  const int patience = patience_now();
 
   // Returns the shortfall: for each batch that misses its cut (with margin) by n votes, the summed distance to the
   // margin of its n least-violating disagreeing labels (0: every cut met with margin). Rebuilds the live set.
@@ -127,7 +128,7 @@ double HsbcLearner::train_active_set(int m, int& steps) {
       if (shortfall < (1.0 - s_.min_progress) * best_shortfall) {
         best_shortfall = shortfall;
         stale = 0;
-      } else if (s_.patience > 0 && ++stale >= s_.patience) {
+      } else if (patience > 0 && ++stale >= patience) {
         return loss;  // no progress toward the cuts for `patience` checks: the filter will decide
       }
       std::fill(met_grad.begin(), met_grad.end(), 0.f);

@@ -26,6 +26,10 @@ struct HsbcSettings : LearnerSettings {
                                 // (1: the worst stored batch)
   double auto_max_gamma = 0.5;  // the largest gamma auto sets: a member may always contradict at most this share of
                                 // a batch (at least one label)
+  /// While gamma auto allows at most this share of the latest batch to be contradicted (few false labels
+  /// estimated), the active-set trainer trains members up to max_steps, patience off; above it, patience applies
+  /// (longer training then fits the false labels the allowance leaves). 0 (default): patience always applies.
+  double auto_full_training = 0.0;
   double beta = 10.0;           // the task's soft-vote sharpness
   double kappa = 3.0;
   double mu = 0.75;
@@ -146,6 +150,9 @@ class HsbcLearner : public PreferenceLearner {
   /// The labels of a batch of n a member may contradict: n - floor((1 - gamma) n), or under gamma auto the larger
   /// of the last estimate's floor(upper n) + 1 and ceil(batch_quantile n), at most n / 2 (at least 1).
   int allowed_misfits(int n) const;
+  /// The active-set trainer's patience in the coming training: 0 under gamma auto while allowed_misfits of the
+  /// latest batch is at most auto_full_training of it, hsbc.patience otherwise.
+  int patience_now() const;
   const HsbcSettings& settings() const { return s_; }
   HsbcSettings& mutable_settings() { return s_; }
 
