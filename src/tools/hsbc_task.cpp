@@ -3,8 +3,9 @@
 //   hsbc_task check TASK [--seed S] [--steps N] [--clip FILE.gif|FILE.mp4]
 // init writes (to FILE, or prints) a task file a session can run on as it is: the model's timestep, a frame skip
 // for a control step of about 0.02 s, features of every joint and actuator (a floating base's height, uprightness
-// and velocity in place of its position), a camera following a floating base, and no ground-truth reward (people
-// answer), each key commented.
+// and velocity in place of its position; the activations of muscles and other stateful actuators), a camera following
+// a floating base or, for a model moving only in the x-y plane, looking down on it, and no ground-truth reward
+// (people answer), each key commented.
 // TASK is a name under config/tasks/ or a path to a task YAML. Loads the task and its model, then prints what a
 // session will see: the model's size and timing, the actuators (the planner's actions), the reward-input features,
 // the ground-truth reward (registered, declared or none) with its quantities, a start state's features and reward,
@@ -78,6 +79,17 @@ std::string init_task(const std::string& model_path, const std::string& model_re
     if (jn && *jn) free_joints.push_back(jn); else unnamed_free.push_back(name_of(m, mjOBJ_BODY, m->jnt_bodyid[j]));
     if (bn && *bn) free_bodies.push_back(bn);
   }
+  // A model whose every joint is a hinge about the world's z axis or a slide within the x-y plane (a planar arm
+  // such as the reacher) moves only in that plane: people see it best from above.
+  bool planar = m->njnt > 0;
+  {
+    std::unique_ptr<mjData, void (*)(mjData*)> d(mj_makeData(m), mj_deleteData);
+    mj_forward(m, d.get());
+    for (int j = 0; j < m->njnt && planar; ++j) {
+      const double z = std::abs(d->xaxis[3 * j + 2]);
+      planar = (m->jnt_type[j] == mjJNT_HINGE && z > 1 - 1e-6) || (m->jnt_type[j] == mjJNT_SLIDE && z < 1e-6);
+    }
+  }
   const auto list = [](const std::vector<std::string>& v) {
     std::string out;
     for (const auto& x : v) out += (out.empty() ? "" : ", ") + quoted(x);
@@ -104,7 +116,10 @@ std::string init_task(const std::string& model_path, const std::string& model_re
     y << "  - {type: body_z, names: " << list(free_bodies) << "}         # the floating base's height,\n"
       << "  - {type: body_upright, names: " << list(free_bodies) << "}   # how upright it is,\n"
       << "  - {type: body_vel, names: " << list(free_bodies) << ", clip: 10}   # and its velocity\n";
-  y << "  - {type: ctrl}               # the actions\n"
+  y << "  - {type: ctrl}               # the actions\n";
+  if (m->na > 0)
+    y << "  - {type: act}                # the activations of the actuators that have one (muscles, ...)\n";
+  y
     << "# No ground-truth reward: sessions are answered by people (learn.launch teacher:=none). To let a synthetic\n"
     << "# teacher answer (and to report the oracle and Pearson), declare one, e.g.\n"
     << "# true_reward: {expression: \"exp(-hypot(site.tip.x - site.goal.x, site.tip.y - site.goal.y))\"}\n"
@@ -116,6 +131,8 @@ std::string init_task(const std::string& model_path, const std::string& model_re
     << defaults.segment_length * step << " s)\n";
   if (!free_bodies.empty())
     y << "camera: {track_body: " << quoted(free_bodies.front()) << "}   # people's clips follow the floating base\n";
+  else if (planar)
+    y << "camera: {elevation: -90}   # people's clips: every joint moves the model in the x-y plane, seen from above\n";
   else
     y << "# camera: {elevation: -90}   # people's clips; left out, the model is framed as MuJoCo's viewer opens it\n";
   return y.str();

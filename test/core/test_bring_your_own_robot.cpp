@@ -76,12 +76,31 @@ TEST(BringYourOwnRobot, InitWritesATaskFileThatChecks) {
   EXPECT_NE(r.output.find("exists: not overwritten"), std::string::npos) << r.output;
   std::remove(yaml.c_str());
 
-  // printed, for a fixed-base model, under a name of one's own
+  // printed, for a fixed-base model, under a name of one's own; the reacher's hinges all turn about z: seen from above
   r = run_command(kTask + " init " + kConfig + "/../models/reacher.xml --name arm");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("name: \"arm\"\n"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("  - {type: qpos}"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("# camera:"), std::string::npos) << "no floating base: the model's framing";
+  EXPECT_NE(r.output.find("\ncamera: {elevation: -90}"), std::string::npos) << "a planar arm: the view from above";
+  EXPECT_EQ(r.output.find("{type: act}"), std::string::npos) << "the reacher's motors have no activation";
+  // the cart-pole's pole swings about y: not planar in x-y, so the model's framing
+  r = run_command(kTask + " init " + kConfig + "/../models/cartpole.xml");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("# camera:"), std::string::npos) << "no floating base, not planar in x-y: the model's framing";
+  EXPECT_EQ(r.output.find("\ncamera:"), std::string::npos) << r.output;
+  // Debian's muscle arm: its hinges turn about z too, and its muscles' activations are features; check accepts it
+  const std::string arm = dir + "/arm26_init.yaml";
+  std::remove(arm.c_str());
+  r = run_command(kTask + " init /usr/share/mujoco/model/tendon_arm/arm26.xml --out " + arm);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string arm_text = read(arm);
+  for (const char* want : {"  - {type: act}", "\ncamera: {elevation: -90}"})
+    EXPECT_NE(arm_text.find(want), std::string::npos) << want << " in\n" << arm_text;
+  r = run_command(kTask + " check " + arm + " --steps 20");
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("act:SF"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("elevation -90"), std::string::npos) << r.output;
+  std::remove(arm.c_str());
 
   std::ofstream(dir + "/still.xml") << "<mujoco><worldbody><body><joint/><geom size='0.1'/></body></worldbody></mujoco>";
   r = run_command(kTask + " init " + dir + "/still.xml");
