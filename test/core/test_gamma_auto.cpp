@@ -205,7 +205,7 @@ TEST(GammaAuto, TheAllowanceStaysWithinAutoMaxGamma) {
 // trainer trains members up to max_steps, patience off; with more, patience applies, as it always does with a fixed
 // gamma or auto_full_training 0.
 TEST(GammaAuto, FewFalseLabelsTurnPatienceOff) {
-  EXPECT_EQ(HsbcSettings().auto_full_training, 0.0) << "off by default";
+  EXPECT_EQ(HsbcSettings().auto_full_training, 0.2) << "at most 2 labels of 10 by default";
   for (const int flipped : {0, 1, 3}) {
     SCOPED_TRACE(std::to_string(flipped) + " false labels per batch");
     HsbcSettings s = auto_settings();

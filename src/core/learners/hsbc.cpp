@@ -49,7 +49,7 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
       .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)")
       .add("auto_max_gamma", auto_max_gamma, "gamma auto: the largest gamma it sets (a member may contradict at most this share of a batch, at least one label)")
-      .add("auto_full_training", auto_full_training, "gamma auto: while the gamma it sets is at most this, members train up to max_steps (patience off); 0 (the default): never; 0.2: at most 2 labels of 10");
+      .add("auto_full_training", auto_full_training, "gamma auto: while the gamma it sets is at most this, members train up to max_steps (patience off); 0.2 (the default): at most 2 labels of 10; 0: never");
   p.retired("early_stop", "use hsbc.trainer: active_set (early_stop true) or reference (early_stop false)")
       .retired("train_met_batches", "the active_set trainer always keeps the met batches' terms (it was true)")
       .retired("max_active_batches", "the active_set trainer trains every violated batch (it was 0)");

@@ -28,8 +28,9 @@ struct HsbcSettings : LearnerSettings {
                                 // a batch (at least one label)
   /// While gamma auto allows at most this share of the latest batch to be contradicted (few false labels
   /// estimated), the active-set trainer trains members up to max_steps, patience off; above it, patience applies
-  /// (longer training then fits the false labels the allowance leaves). 0 (default): patience always applies.
-  double auto_full_training = 0.0;
+  /// (longer training then fits the false labels the allowance leaves). 0.2 (default): at most 2 labels of 10;
+  /// 0: patience always applies.
+  double auto_full_training = 0.2;
   double beta = 10.0;           // the task's soft-vote sharpness
   double kappa = 3.0;
   double mu = 0.75;
