@@ -300,10 +300,14 @@ int main(int argc, char** argv) {
       else if (!c.track_body.empty())
         std::printf("clips' camera: following body '%s' at distance %.3g, azimuth %.3g, elevation %.3g\n",
                     c.track_body.c_str(), v.distance, v.azimuth, v.elevation);
-      else
+      else {
+        const bool framed = c.lookat.empty() && !c.distance;  // where it looks from: the model's framing
+        const char* whose = !framed ? ""
+                            : c.azimuth || c.elevation ? " (lookat and distance: the model's framing)"
+                                                       : " (the model's framing; task.camera sets a view)";
         std::printf("clips' camera: looking at [%.3g, %.3g, %.3g] from distance %.3g, azimuth %.3g, elevation %.3g%s\n",
-                    v.lookat[0], v.lookat[1], v.lookat[2], v.distance, v.azimuth, v.elevation,
-                    c.lookat.empty() && !c.distance ? " (the model's framing; task.camera sets a view)" : "");
+                    v.lookat[0], v.lookat[1], v.lookat[2], v.distance, v.azimuth, v.elevation, whose);
+      }
     }
     for (const auto& [section, params] : spec.learner_defaults)  // this task's learner settings
       for (const auto& [key, value] : params)

@@ -99,7 +99,7 @@ TEST(BringYourOwnRobot, InitWritesATaskFileThatChecks) {
   r = run_command(kTask + " check " + arm + " --steps 20");
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("act:SF"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("elevation -90"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("elevation -90 (lookat and distance: the model's framing)"), std::string::npos) << r.output;
   std::remove(arm.c_str());
 
   std::ofstream(dir + "/still.xml") << "<mujoco><worldbody><body><joint/><geom size='0.1'/></body></worldbody></mujoco>";
