@@ -66,7 +66,7 @@ std::string init_task(const std::string& model_path, const std::string& model_re
   char error[1000] = "";
   mjModel* m = mj_loadXML(model_path.c_str(), nullptr, error, sizeof(error));
   if (!m) throw std::invalid_argument("cannot load the model '" + model_path + "': " + error);
-  std::unique_ptr<mjModel, void (*)(mjModel*)> own(m, mj_deleteModel);
+  const hsbc::ModelPtr own(m);
   if (m->nu == 0) throw std::invalid_argument("the model '" + model_path + "' has no actuators: the planner acts through them");
   const double dt = m->opt.timestep;
   const int skip = std::max(1, static_cast<int>(std::lround(0.02 / dt)));
@@ -83,7 +83,7 @@ std::string init_task(const std::string& model_path, const std::string& model_re
   // such as the reacher) moves only in that plane: people see it best from above.
   bool planar = m->njnt > 0;
   {
-    std::unique_ptr<mjData, void (*)(mjData*)> d(mj_makeData(m), mj_deleteData);
+    const hsbc::DataPtr d(mj_makeData(m));
     mj_forward(m, d.get());
     for (int j = 0; j < m->njnt && planar; ++j) {
       const double z = std::abs(d->xaxis[3 * j + 2]);
