@@ -213,14 +213,15 @@ def describe_evaluation(p, length):
 
 def eval_description(config_dir, task, sets):
     """The final evaluation's planner as the task file gives it, with the run's --set task_overrides.eval_mppi.KEY=V
-    and task_overrides.eval_length=V on top (for sessions whose summary.json does not name its evaluation)."""
+    and task_overrides.eval_length=V on top (for sessions whose summary.json does not name its evaluation): its words
+    and its settings (with `length`; None when the task file could not be read)."""
     path = os.path.join(config_dir, "tasks", task + ".yaml")
     try:
         import yaml
         with open(path) as f:
             t = yaml.safe_load(f) or {}
     except Exception as err:  # no PyYAML, no file or a malformed one: the report is still written
-        return "as in %s (not read: %s)" % (path, err)
+        return "as in %s (not read: %s)" % (path, err), None
     p = dict(t.get("eval_mppi") or {})
     length = t.get("eval_length", "?")
     for s in sets:
@@ -229,30 +230,59 @@ def eval_description(config_dir, task, sets):
             p[k[len("task_overrides.eval_mppi."):]] = v
         elif k == "task_overrides.eval_length":
             length = v
-    return describe_evaluation(p, length)
+    return describe_evaluation(p, length), dict(p, length=length)
 
 
-def sessions_evaluation(summaries, fallback):
-    """The final evaluation of a table's sessions, as their summary.json files name it; sessions from before it was
-    named are described by `fallback` (the task file's) and marked so. More than one when they differ (in any
-    setting), with how many sessions each."""
+def same_setting(a, b):
+    """A setting's value from a summary.json (a number) and from YAML or --set (a number or a string) alike."""
+    try:
+        return float(a) == float(b)
+    except (TypeError, ValueError):
+        return str(a) == str(b)
+
+
+def sessions_evaluation(summaries, fallback, fallback_settings=None):
+    """The final evaluation of a table's sessions, as their summary.json files name it. Sessions from before it was
+    named are taken to have run the task file's (`fallback`, in words; `fallback_settings`): counted with the sessions
+    that name the same settings, or else described by the task file's and marked so. More than one when they
+    differ (in any setting), with how many sessions each. Returns (text, whether they differ)."""
     counts = {}
+    named = {}  # key -> the evaluation a summary names
+    unnamed = 0
     for r in summaries:
         ev = r.get("evaluation")
         if isinstance(ev, dict):
             key = json.dumps(ev, sort_keys=True)
-            text = describe_evaluation(ev, ev.get("length", "?"))
+            named[key] = ev
+            counts.setdefault(key, [describe_evaluation(ev, ev.get("length", "?")), 0, 0])[1] += 1
         else:
-            key = text = fallback + " (as the task file gives it: the sessions' summary.json does not name it)"
-        counts.setdefault(key, [text, 0])[1] += 1
+            unnamed += 1
+    if unnamed:
+        match = [k for k, ev in sorted(named.items()) if fallback_settings is not None and
+                 all(k2 in ev and same_setting(ev[k2], v) for k2, v in fallback_settings.items())]
+        if match:  # what the task file gives is what other sessions name: the same evaluation
+            counts[match[0]][1] += unnamed
+            counts[match[0]][2] += unnamed
+        else:
+            text = fallback + " (as the task file gives it: the sessions' summary.json does not name it)"
+            counts[text] = [text, unnamed, 0]
     if not counts:
         return fallback, False
-    texts = [t for t, _ in counts.values()]
+
+    def words(text, n, untold, total=True):
+        told = (" (%d session%s)" % (n, "" if n == 1 else "s")) if total else ""
+        if untold:
+            told += " (%s: their summary.json does not name it; the task file gives the same)" % (
+                "all %d sessions" % n if untold == n else "%d of the %d sessions" % (untold, n))
+        return text + told
+
     if len(counts) == 1:
-        return texts[0], False
+        (text, n, untold), = counts.values()
+        return words(text, n, untold, total=False), False
+    texts = [t for t, _, _ in counts.values()]
     if len(set(texts)) < len(texts):  # they differ beyond what the words say: show the settings
-        return "; ".join("%s (%d session%s)" % (k, n, "" if n == 1 else "s") for k, (_, n) in sorted(counts.items())), True
-    return "; ".join("%s (%d session%s)" % (t, n, "" if n == 1 else "s") for t, n in sorted(counts.values())), True
+        return "; ".join(words(k, n, u) for k, (_, n, u) in sorted(counts.items())), True
+    return "; ".join(words(t, n, u) for t, n, u in sorted(counts.values())), True
 
 
 def stage_times(outdir):
@@ -424,7 +454,7 @@ def main():
                           st.get("t_train"), final_eval, os.path.relpath(outdir, a.sessions)])
 
     eval_text, mixed_eval = sessions_evaluation([r for rs in results.values() for r in rs],
-                                                eval_description(a.config_dir, a.task, a.set))
+                                                *eval_description(a.config_dir, a.task, a.set))
     if mixed_eval:
         print("table: warning: the sessions were not all evaluated the same way: %s" % eval_text, file=sys.stderr)
     cmd = "bench/table.py --task %s %s --methods %s --seeds %s%s" % (
