@@ -32,8 +32,19 @@ std::vector<LabeledQuery> against_the_reward(int n, Answer a = Answer::kSecond) 
   return b;
 }
 
+// A task whose Bradley-Terry temperature is 10 (the figures in the comments below are worked out with it).
+const TaskSpec& sharp_task() {
+  static const TaskSpec t = [] {
+    TaskSpec t;
+    t.bt_temperature = 10;
+    return t;
+  }();
+  return t;
+}
+
 std::unique_ptr<PreferenceLearner> make(const std::string& method, const std::map<std::string, std::string>& p = {}) {
   LearnerContext c;
+  c.task = &sharp_task();
   c.input_dim = kD;
   c.members = 2;
   c.seed = 3;

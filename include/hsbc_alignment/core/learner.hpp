@@ -81,13 +81,18 @@ class PreferenceLearner {
   int batches_ = 0;
 };
 
+/// The defaults of what the session gives every learner (SessionSettings and LearnerContext start from them; a
+/// learner's settings start from them too, so a learner made without a session is made as a session would make it).
+inline constexpr int kDefaultMembers = 16;   // M
+inline constexpr double kDefaultGamma = 0.3;
+
 /// What the session gives every learner: the reward input size, the ensemble size M, the session's gamma (a user
 /// setting of the session, which HSBC's cut takes: a number, or auto), the task (e.g. its beta and
 /// bt_temperature), the session's seed and its thread pool.
 struct LearnerContext {
   int input_dim = 0;
-  int members = 16;
-  double gamma = 0.3;
+  int members = kDefaultMembers;
+  double gamma = kDefaultGamma;
   bool gamma_auto = false;      // gamma: auto (then gamma is unused)
   const TaskSpec* task = nullptr;
   uint64_t seed = 1;

@@ -26,7 +26,7 @@ struct SessionConfig {
   /// The session's own synthetic teacher (teacher.hpp), which needs the task's ground-truth reward; "none": every
   /// answer comes from outside (people, a teacher node, a replayed dataset) through give_answer / replay_round.
   std::string teacher = "flips:2";
-  double gamma = 0.3;                 // HSBC's cut: V >= floor((1 - gamma) N)
+  double gamma = kDefaultGamma;       // HSBC's cut: V >= floor((1 - gamma) N)
   /// gamma: auto. HSBC cuts by a held-out estimate of the share of false labels instead (gamma_auto.md); gamma is
   /// then unused.
   bool gamma_auto = false;
@@ -34,7 +34,7 @@ struct SessionConfig {
   int rounds = 51;
   int threads = 2;
   std::string output_dir;             // empty: no files written
-  int members = 16;                   // M
+  int members = kDefaultMembers;      // M
   int batch_size = 10;                // N
   int buffer_size = 20;
   int max_rollouts_per_round = 12;    // then the most-disagreed pairs fill the batch (counted as fallback)

@@ -79,6 +79,10 @@ struct CameraSpec {
   View view(const mjModel* m) const;
 };
 
+/// A task's defaults for what its learners take from it (TaskSpec and the learners' settings start from them).
+inline constexpr double kDefaultBeta = 5.0;
+inline constexpr double kDefaultBtTemperature = 3.0;
+
 struct TaskSpec {
   std::string name;
   std::string source_file;          // the task file it was loaded from ("" when made in code); provenance only
@@ -101,8 +105,8 @@ struct TaskSpec {
   int segment_length = 50;
   MppiSettings train_mppi;
   MppiSettings eval_mppi{512, 25, 0.75, 0.01, 16};
-  double beta = 5.0;                // HSBC surrogate sharpness for this task
-  double bt_temperature = 3.0;      // Bradley-Terry temperature for this task
+  double beta = kDefaultBeta;                    // HSBC surrogate sharpness for this task
+  double bt_temperature = kDefaultBtTemperature;  // Bradley-Terry temperature for this task
   double eta = 0.75;                // disagreement threshold
   int random_rounds = 5;
   int segment_pairs_per_traj = 2;

@@ -32,8 +32,8 @@ using namespace learner_math;
 [[noreturn]] void bad(const std::string& field, const std::string& what) { throw std::invalid_argument(field + ": " + what); }
 
 struct RimeSettings : LearnerSettings {
-  int members = 16;              // M (the session's)
-  double temperature = 10.0;     // the task's bt_temperature
+  int members = kDefaultMembers;                // M (the session's)
+  double temperature = kDefaultBtTemperature;  // the task's bt_temperature
   double lr = 5e-3;
   double weight_decay = 1e-3;
   int steps = 50;

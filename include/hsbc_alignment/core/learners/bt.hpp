@@ -18,8 +18,8 @@ struct BtSettings : LearnerSettings {
   std::string name = "bt";      // the method and its settings section
   BtLoss loss = BtLoss::kCrossEntropy;
   int tce_order = 2;            // tce only
-  int members = 16;             // M (the session's)
-  double temperature = 10.0;    // the task's bt_temperature: P(first) = sigmoid(temperature * (R0 - R1))
+  int members = kDefaultMembers;             // M (the session's)
+  double temperature = kDefaultBtTemperature;  // the task's bt_temperature: P(first) = sigmoid(temperature * (R0 - R1))
   double lr = 5e-3;
   double weight_decay = 1e-3;
   int steps = 50;               // Adam steps per round
@@ -37,7 +37,7 @@ struct BtSettings : LearnerSettings {
 struct BtFit {
   BtLoss loss = BtLoss::kCrossEntropy;
   int tce_order = 2;
-  double temperature = 10.0;
+  double temperature = kDefaultBtTemperature;
   double lr = 5e-3;
   double weight_decay = 1e-3;
   int steps = 50;

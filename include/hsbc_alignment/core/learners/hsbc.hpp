@@ -12,8 +12,8 @@ namespace hsbc {
 
 /// HSBC's settings; section `hsbc:` (members, gamma and beta come from the session and the task).
 struct HsbcSettings : LearnerSettings {
-  int members = 16;             // M (the session's)
-  double gamma = 0.2;           // the session's: a member may disagree with N - floor((1-gamma) N) labels per batch
+  int members = kDefaultMembers;  // M (the session's)
+  double gamma = kDefaultGamma;   // the session's: a member may disagree with N - floor((1-gamma) N) labels per batch
   /// The session's `gamma: auto`: every stored batch is cut, each round anew, by an estimate of the share of false
   /// labels (gamma_auto.md); gamma is then unused.
   bool gamma_auto = false;
@@ -31,7 +31,7 @@ struct HsbcSettings : LearnerSettings {
   /// (longer training then fits the false labels the allowance leaves). 0.2 (default): at most 2 labels of 10;
   /// 0: patience always applies.
   double auto_full_training = 0.2;
-  double beta = 10.0;           // the task's soft-vote sharpness
+  double beta = kDefaultBeta;   // the task's soft-vote sharpness
   double kappa = 3.0;
   double mu = 0.75;
   double lr = 5e-3;
