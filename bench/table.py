@@ -258,8 +258,8 @@ def sessions_evaluation(summaries, fallback, fallback_settings=None):
         else:
             unnamed += 1
     if unnamed:
-        match = [k for k, ev in sorted(named.items()) if fallback_settings is not None and
-                 all(k2 in ev and same_setting(ev[k2], v) for k2, v in fallback_settings.items())]
+        match = [k for k, ev in sorted(named.items()) if fallback_settings is not None
+                 and all(k2 in ev and same_setting(ev[k2], v) for k2, v in fallback_settings.items())]
         if match:  # what the task file gives is what other sessions name: the same evaluation
             counts[match[0]][1] += unnamed
             counts[match[0]][2] += unnamed

@@ -129,7 +129,6 @@ class Table(unittest.TestCase):
                       "summary.json does not name it) (1 session)", self.report())
         self.assertIn("MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 session)", self.report())
 
-
     def test_sessions_that_do_not_name_the_task_files_evaluation_count_with_those_that_do(self):
         self.assertEqual(self.table("1,3").returncode, 0)
         def edit(summary):
@@ -141,6 +140,7 @@ class Table(unittest.TestCase):
         self.assertNotIn("EVALUATED DIFFERENTLY", self.report())
         self.assertIn("final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 of the 2 sessions: "
                       "their summary.json does not name it; the task file gives the same),", self.report())
+
     def test_a_finished_session_of_other_settings_is_refused_and_kept(self):
         self.assertEqual(self.table("1").returncode, 0)
         r = self.table("1,3", ["--set", "hsbc.max_steps=1500"])  # seed 1 was run with 500

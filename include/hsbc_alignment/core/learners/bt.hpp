@@ -18,7 +18,7 @@ struct BtSettings : LearnerSettings {
   std::string name = "bt";      // the method and its settings section
   BtLoss loss = BtLoss::kCrossEntropy;
   int tce_order = 2;            // tce only
-  int members = kDefaultMembers;             // M (the session's)
+  int members = kDefaultMembers;               // M (the session's)
   double temperature = kDefaultBtTemperature;  // the task's bt_temperature: P(first) = sigmoid(temperature * (R0 - R1))
   double lr = 5e-3;
   double weight_decay = 1e-3;
