@@ -135,7 +135,7 @@ UpdateStats BtLearner::update(int round) {
   if (usable_.empty()) return st;
   std::vector<BtSample> samples;
   for (int i : usable_) samples.push_back({&labels_[i], bt_target(labels_[i].answer)});
-  const BtFit fit{s_.loss, s_.tce_order, s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
+  const BtFit& fit = s_;
   std::vector<double> losses(M, 0.0);
   pool_->parallel_for(M, [&](int m, int) {
     Rng rng(mix_seed(seed_, 0x42544D42, static_cast<uint64_t>(round), static_cast<uint64_t>(m)));

@@ -31,13 +31,10 @@ using namespace learner_math;
 
 [[noreturn]] void bad(const std::string& field, const std::string& what) { throw std::invalid_argument(field + ": " + what); }
 
-struct RimeSettings : LearnerSettings {
-  int members = kDefaultMembers;                // M (the session's)
-  double temperature = kDefaultBtTemperature;  // the task's bt_temperature
-  double lr = 5e-3;
-  double weight_decay = 1e-3;
-  int steps = 50;
-  int minibatch = 32;
+// The fit's settings (lr, weight_decay, steps, minibatch; temperature from the task) and their defaults are BT's; the
+// loss stays the cross-entropy.
+struct RimeSettings : LearnerSettings, BtFit {
+  int members = kDefaultMembers;  // M (the session's)
   double alpha = 1.0;
   double beta_init = 2.0;
   double beta_min = 0.1;
@@ -208,7 +205,7 @@ UpdateStats RimeLearner::update(int round) {
       trusted_kl.push_back(kl);
     }
   }
-  const BtFit fit{BtLoss::kCrossEntropy, 2, s_.temperature, s_.lr, s_.weight_decay, s_.steps, s_.minibatch};
+  const BtFit& fit = s_;
   std::vector<double> losses(M, 0.0);
   if (!samples.empty()) {
     pool_->parallel_for(M, [&](int m, int) {

@@ -13,17 +13,22 @@ namespace hsbc {
 /// The loss each pair's predicted probability P of its answer is trained on: -log P; 1 - P; sum_{i<=t} (1-P)^i / i.
 enum class BtLoss { kCrossEntropy, kMae, kTaylorCe };
 
-/// BT's settings; section `bt:` (`mae:`, `tce:`; members and temperature come from the session and the task).
-struct BtSettings : LearnerSettings {
-  std::string name = "bt";      // the method and its settings section
+/// One Bradley-Terry fit: P(first) = sigmoid(temperature (R0 - R1)) with R a segment's mean reward, Adam from a
+/// fresh optimiser. Its defaults are those of every learner that fits this way (bt, mae, tce, rime).
+struct BtFit {
   BtLoss loss = BtLoss::kCrossEntropy;
   int tce_order = 2;            // tce only
-  int members = kDefaultMembers;               // M (the session's)
-  double temperature = kDefaultBtTemperature;  // the task's bt_temperature: P(first) = sigmoid(temperature * (R0 - R1))
+  double temperature = kDefaultBtTemperature;  // the task's bt_temperature
   double lr = 5e-3;
   double weight_decay = 1e-3;
-  int steps = 50;               // Adam steps per round
-  int minibatch = 32;           // pairs per step (all pairs when fewer)
+  int steps = 50;               // Adam steps per member and round
+  int minibatch = 32;           // pairs per step, drawn without replacement (all pairs when fewer)
+};
+
+/// BT's settings; section `bt:` (`mae:`, `tce:`; members and temperature come from the session and the task).
+struct BtSettings : LearnerSettings, BtFit {
+  std::string name = "bt";      // the method and its settings section
+  int members = kDefaultMembers;  // M (the session's)
 
   void bind(LearnerParams& p) override;
   void validate() const;
@@ -32,17 +37,6 @@ struct BtSettings : LearnerSettings {
   BtSettings in(const LearnerContext& c) const;
 };
 
-/// One Bradley-Terry fit: P(first) = sigmoid(temperature (R0 - R1)) with R a segment's mean reward, Adam from a
-/// fresh optimiser.
-struct BtFit {
-  BtLoss loss = BtLoss::kCrossEntropy;
-  int tce_order = 2;
-  double temperature = kDefaultBtTemperature;
-  double lr = 5e-3;
-  double weight_decay = 1e-3;
-  int steps = 50;
-  int minibatch = 32;          // pairs per step, drawn without replacement (all pairs when fewer)
-};
 /// A labelled pair and the probability its first segment is preferred that the fit aims at (1, 0; 0.5 for a tie).
 struct BtSample {
   const LabeledQuery* label = nullptr;
