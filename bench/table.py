@@ -16,7 +16,7 @@ ones continue from their checkpoint (hsbc_session resume=true), so the script ca
 row at a time:
 
   bench/table.py --task walker --errors 20 --methods hsbc-ref --seeds 1-5
-  bench/table.py --task cartpole --methods hsbc-ref,hsbc-0.3,bt --seeds 1-10
+  bench/table.py --task cartpole --methods hsbc-ref,hsbc-0.3,bt --seeds 1-10 --seeds-of bt=1-5
   bench/table.py --task walker --report-only         # only rebuild the table from finished sessions
   bench/table.py --task cartpole --teachers mistake:0.2,stoc:5,myopic:0.98 --methods hsbc-0.3 --seeds 1-5
                                                       # the paper's B-Pref row: rows by teacher instead of error rate,
@@ -82,6 +82,21 @@ def seeds_arg(s):
     return out
 
 
+def seeds_text(seeds):
+    """1,2,3,5 -> '1-3, 5' (the inverse of seeds_arg, for a report)."""
+    parts, run = [], []
+    for x in sorted(seeds):
+        if run and x == run[-1] + 1:
+            run.append(x)
+            continue
+        if run:
+            parts.append("%d-%d" % (run[0], run[-1]) if len(run) > 1 else "%d" % run[0])
+        run = [x]
+    if run:
+        parts.append("%d-%d" % (run[0], run[-1]) if len(run) > 1 else "%d" % run[0])
+    return ", ".join(parts)
+
+
 def method_settings(method, e):
     """(method, gamma) of a table method at E false labels per 10 (e: an int) or with a teacher (e: its spec, then
     hsbc-ref and hsbc-matched, which need E, are refused); ValueError for an unknown name. A name without "hsbc" is
@@ -121,6 +136,8 @@ def label(method):
         return "HSBC, gamma auto"
     if method == "bt":
         return "BT (PEBBLE)"
+    if method == "rime":
+        return "RIME"
     if not method.startswith("hsbc-"):
         return method
     return "HSBC, gamma " + method[5:]
@@ -321,6 +338,8 @@ def main():
     ap.add_argument("--teachers", default="", help="rows by teacher instead of error rate: comma-separated teacher "
                     "specs (e.g. mistake:0.2,stoc:5,myopic:0.98), written to <task>_bpref.md / .csv")
     ap.add_argument("--seeds", type=seeds_arg, default=None, help="e.g. 1-5 or 1,3 (default: cart-pole 1-10, walker 1-5)")
+    ap.add_argument("--seeds-of", action="append", default=[], metavar="METHOD=SEEDS",
+                    help="one method's seeds instead of --seeds, e.g. --seeds-of bt=1-5 (repeatable)")
     ap.add_argument("--threads", type=int, default=2, help="threads per session")
     ap.add_argument("--jobs", type=int, default=1,
                     help="sessions run at once (results do not depend on it: a seed gives the same session whatever "
@@ -341,6 +360,15 @@ def main():
     a = ap.parse_args()
     spec = TASKS[a.task]
     seeds = a.seeds if a.seeds is not None else seeds_arg(spec["seeds"])
+    seeds_of = {}
+    for x in a.seeds_of:
+        m, sep, v = x.partition("=")
+        try:
+            seeds_of[m] = seeds_arg(v)
+        except ValueError:
+            sep = ""
+        if not sep or not seeds_of.get(m):
+            sys.exit("table: --seeds-of takes METHOD=SEEDS, e.g. bt=1-5 (got '%s')" % x)
     by_teacher = bool(a.teachers)
     out = a.out or os.path.join(ROOT, "bench/results/%s_%s.md" % (a.task, "bpref" if by_teacher else "table"))
     if by_teacher:
@@ -353,6 +381,9 @@ def main():
         except ValueError:
             sys.exit("table: --errors takes percentages 0..90 in steps of 10, e.g. 0,10,20,30 (got '%s')" % a.errors)
     methods = a.methods.split(",")
+    for m in seeds_of:
+        if m not in methods:
+            sys.exit("table: --seeds-of %s: not one of --methods (%s)" % (m, a.methods))
     for m in methods:
         try:
             method_settings(m, errors[0] if by_teacher else 0)
@@ -363,7 +394,8 @@ def main():
     if not a.report_only and not os.access(a.exe, os.X_OK):
         sys.exit("table: %s not built; run scripts/setup.sh first (or name a build with --exe)" % a.exe)
 
-    todo = [(m, e, s, session_dir(a.sessions, a.task, m, e, s)) for e in errors for m in methods for s in seeds]
+    todo = [(m, e, s, session_dir(a.sessions, a.task, m, e, s)) for e in errors for m in methods
+            for s in seeds_of.get(m, seeds)]
     env = dict(os.environ, HSBC_CONFIG_DIR=a.config_dir)
     kept_files = ("summary.json", "rounds.csv")
 
@@ -457,9 +489,10 @@ def main():
                                                 *eval_description(a.config_dir, a.task, a.set))
     if mixed_eval:
         print("table: warning: the sessions were not all evaluated the same way: %s" % eval_text, file=sys.stderr)
-    cmd = "bench/table.py --task %s %s --methods %s --seeds %s%s" % (
-        a.task, "--teachers " + a.teachers if by_teacher else "--errors " + a.errors, a.methods,
-        ",".join(map(str, seeds)), "".join(" --set " + x for x in a.set))
+    cmd = "bench/table.py --task %s %s --methods %s --seeds %s%s%s" % (
+        a.task, "--teachers " + a.teachers if by_teacher else "--errors " + a.errors, a.methods, seeds_text(seeds).replace(" ", ""),
+        "".join(" --seeds-of %s=%s" % (m, seeds_text(v).replace(" ", "")) for m, v in seeds_of.items()),
+        "".join(" --set " + x for x in a.set))
     teacher_line = ("Teacher: as named in each row (include/hsbc_alignment/core/teacher.hpp); %d rounds" %
                     spec["rounds"][1]) if by_teacher else (
         "Teacher: exactly E of every 10 labels flipped (E = error / 10 %%); %d rounds at 0 %%, %d otherwise" %
@@ -513,6 +546,19 @@ def main():
                 fmt(pm, "%.2f"), statistics.mean(wall), "/".join(map(str, thr)), stages))
             csv_rows.append([e if by_teacher else 10 * e, m, len(rs), "%.3f" % mean, "%.3f" % std, "%.3f" % om, "%.4f" % (mean / om),
                              "" if pm is None else "%.4f" % pm, "%.1f" % statistics.mean(wall)])
+    missing = []  # the sessions this command names that have not finished, so a table built piece by piece says so
+    for e in errors:
+        for m in methods:
+            done = set(r["_seed"] for r in results.get((m, e), []))
+            left = [s for s in seeds_of.get(m, seeds) if s not in done]
+            if left:
+                missing.append((m, e, left))
+    if missing:
+        unfinished = set(d for m, e, s, d in todo if not os.path.exists(os.path.join(d, "summary.json")))
+        lines += ["", "**Not run yet** (%d session%s): %s." % (
+            len(unfinished), "" if len(unfinished) == 1 else "s",
+            "; ".join("%s, %s: seed%s %s" % (label(m), condition_label(e), "s" if len(left) > 1 else "",
+                                             seeds_text(left)) for m, e, left in missing))]
     text = "\n".join(lines) + "\n"
     os.makedirs(os.path.dirname(out), exist_ok=True)
     with open(out, "w") as f:

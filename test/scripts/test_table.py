@@ -107,6 +107,32 @@ class Table(unittest.TestCase):
         self.assertEqual(len(row), 1)
         self.assertIn("| 2 | 102.0 ± 1.4 | 101 103 |", row[0])
 
+    def test_the_report_names_the_sessions_not_run_yet(self):
+        self.assertEqual(self.table("1").returncode, 0)
+        self.assertNotIn("Not run yet", self.report())
+        r = self.table("1,3,4,6", ["--report-only"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("**Not run yet** (3 sessions): BT (PEBBLE), 20 %: seeds 3-4, 6.", self.report())
+        self.assertIn("Not run yet", r.stdout)
+        r = self.table("1", ["--report-only", "--methods", "bt,rime"])  # a row with no session at all
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("**Not run yet** (1 session): RIME, 20 %: seed 1.", self.report())
+        self.assertEqual(self.calls(), ["1"], "--report-only ran a session")
+
+    def test_a_method_can_have_its_own_seeds(self):
+        r = self.table("1", ["--methods", "bt,hsbc-0.3", "--seeds-of", "bt=3-4"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(sorted(self.calls()), ["1", "3", "4"])  # hsbc-0.3 seed 1, bt seeds 3 and 4
+        rows = [l for l in self.report().splitlines() if l.startswith("| 20 % |")]
+        self.assertEqual(len(rows), 2)
+        self.assertIn("| BT (PEBBLE) | 2 | 103.5 ± 0.7 | 103 104 |", rows[0])
+        self.assertIn("--seeds 1 --seeds-of bt=3-4", self.report())
+        self.assertNotIn("Not run yet", self.report())
+        for bad in ("bt", "bt=", "rime=1-5", "bt=x"):
+            r = self.table("1", ["--seeds-of", bad, "--report-only"])
+            self.assertNotEqual(r.returncode, 0, bad)
+            self.assertIn("--seeds-of", r.stderr)
+
     def test_the_table_names_its_sessions_evaluation_and_warns_when_they_differ(self):
         self.assertEqual(self.table("1").returncode, 0)
         self.assertIn("final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps,", self.report())
