@@ -576,7 +576,7 @@ def main():
     print("wrote %s, %s.csv, %s_seeds.csv" % (out, base, base))
     if csv_rows and not by_teacher:  # the table as fraction-of-oracle bars
         rc = subprocess.call(["/usr/bin/python3", os.path.join(ROOT, "scripts/plot_session.py"), "--table", base + ".csv",
-                              "-o", base + ".png"] + paper_marks)
+                              "-o", base + ".png", "--methods", a.methods] + paper_marks)
         if rc != 0:
             print("table: no %s.png (plot_session.py failed)" % base)
 

@@ -5,6 +5,7 @@
     plot_session.py DIR1 DIR2 ... [--label A B ...] [-o OUT.png]  # overlaid; ./comparison.png by default
     plot_session.py --table bench/results/<task>_table.csv [-o OUT.png]   # the CSV's path with .png by default
     plot_session.py --table T.csv --paper hsbc-ref:20=0.88 --paper bt:20=0.35   # the paper's values beside
+    plot_session.py --table T.csv --methods hsbc-auto,hsbc-0.3,bt              # the bars in this order
 
 A session directory is one an hsbc_session (or the learner node) writes: rounds.csv (one row a round, read by
 column name; an empty field is unknown) and, once the session is over, summary.json. A session that is still
@@ -401,12 +402,19 @@ def parse_paper(specs):
     return paper
 
 
-def plot_table(path, out, paper=None):
+def bar_order(rows, order=()):
+    """The methods of a table's rows as its bars follow each other: those named in `order` first, in that order, then
+    the others in the order the rows name them."""
+    present = list(dict.fromkeys(r["method"] for r in rows))
+    return [m for m in dict.fromkeys(order) if m in present] + [m for m in present if m not in order]
+
+
+def plot_table(path, out, paper=None, order=()):
     paper = paper or {}
     rows = read_table(path)
     plt = pyplot()
     errors = sorted({r["error"] for r in rows})
-    methods = list(dict.fromkeys(r["method"] for r in rows))
+    methods = bar_order(rows, order)
     fig, ax = plt.subplots(figsize=TABLE_FIGSIZE, dpi=DPI)
     width = 0.8 / len(methods)
     tops = []
@@ -489,12 +497,16 @@ def main(argv=None):
     p.add_argument("--table", metavar="CSV", help="draw a results table CSV instead")
     p.add_argument("--paper", action="append", metavar="METHOD:ERROR=FRACTION",
                    help="--table: a published fraction of the oracle, marked on that method's bar (repeatable)")
+    p.add_argument("--methods", metavar="M1,M2,...", help="--table: the bars' order (methods not named follow, in "
+                   "the CSV's order)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     a = p.parse_args(argv)
     if a.table and a.dirs:
         p.error("--table takes no session directories")
     if a.paper and not a.table:
         p.error("--paper goes with --table")
+    if a.methods and not a.table:
+        p.error("--methods goes with --table")
     if not a.table and not a.dirs:
         p.error("give a session directory or --table CSV")
     if a.label and len(a.label) != len(a.dirs):
@@ -504,7 +516,7 @@ def main(argv=None):
             out = a.output or os.path.splitext(a.table)[0] + ".png"
             paper = parse_paper(a.paper)
             check_output(out)
-            plot_table(a.table, out, paper)
+            plot_table(a.table, out, paper, a.methods.split(",") if a.methods else ())
         else:
             labels = a.label or [None] * len(a.dirs)
             sessions = [Session(d, l) for d, l in zip(a.dirs, labels)]

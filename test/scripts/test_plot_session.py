@@ -217,6 +217,25 @@ class PlotSessionTest(unittest.TestCase):
         self.assert_ok(self.run_script("--table", table, "-o", other, "--quiet"), quiet=True)
         self.assert_png(other, TABLE_PX)
 
+    def test_table_bars_in_the_order_given(self):
+        table = os.path.join(self.tmp, "t_table.csv")
+        with open(table, "w") as f:  # hsbc-0.3 first appears at 20 %, after bt and rime
+            f.write(TABLE_HEADER + "\n0,hsbc-auto,10,146,7,149,0.98,0.9,400\n0,bt,5,147,10,149,0.99,0.9,500\n"
+                    "0,rime,5,160,2,149,1.08,0.9,200\n20,hsbc-0.3,5,135,18,149,0.91,0.9,800\n")
+        module = load_module()
+        rows = module.read_table(table)
+        self.assertEqual(module.bar_order(rows), ["hsbc-auto", "bt", "rime", "hsbc-0.3"])
+        self.assertEqual(module.bar_order(rows, ["hsbc-auto", "hsbc-0.3", "hsbc-ref", "bt", "rime"]),
+                         ["hsbc-auto", "hsbc-0.3", "bt", "rime"])
+        self.assertEqual(module.bar_order(rows, ["rime"]), ["rime", "hsbc-auto", "bt", "hsbc-0.3"])
+        plain, ordered = os.path.join(self.tmp, "plain.png"), os.path.join(self.tmp, "ordered.png")
+        self.assert_ok(self.run_script("--table", table, "-o", plain, "--quiet"), quiet=True)
+        self.assert_ok(self.run_script("--table", table, "-o", ordered, "--quiet", "--methods", "hsbc-0.3,bt"), quiet=True)
+        self.assert_png(ordered, TABLE_PX)
+        with open(plain, "rb") as a, open(ordered, "rb") as b:
+            self.assertNotEqual(a.read(), b.read(), "--methods changed nothing")
+        self.assert_bad([self.truth, "--methods", "bt"], "--methods", usage=True)
+
     def test_table_with_the_papers_values(self):
         table = os.path.join(self.tmp, "walker_table.csv")
         with open(table, "w") as f:
