@@ -10,7 +10,7 @@ Rows: error rate 0/10/20/30 % (a teacher flipping exactly E = 0..3 of every batc
   bt            the Bradley-Terry ensemble ("PEBBLE")
   NAME          any other registered learner by its name (hsbc_session --learners), e.g. rime
 Rounds as the paper (cart-pole 31 at 0 % / 51; walker 81 / 121; humanoid 101 / 151). Each session writes
-<sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma>, hsbc_gauto or bt), so one session serves every method
+<sessions>/<task>/<settings>_e<E>/seed<s>/ (settings: hsbc_g<gamma>, hsbc_gauto, or the learner's name: bt, rime), so one session serves every method
 that names the same settings (hsbc-ref at 20 % is hsbc-0.3 at 20 %). Finished sessions are reused and unfinished
 ones continue from their checkpoint (hsbc_session resume=true), so the script can be stopped and run again, or run a
 row at a time:
@@ -32,7 +32,8 @@ the evaluation's settings (those --print-settings lists as evaluation_settings) 
 Results: bench/results/<task>_table.md (mean +- std over seeds, each seed's return, oracle, fraction of oracle,
 the paper, pearson, wall time per session and per stage), bench/results/<task>_table.csv (header
 error,method,seeds,mean,std,oracle,fraction,pearson,wall_s; error in percent) and <task>_table_seeds.csv (one row
-per session), drawn as <task>_table.png. --exe runs another build's hsbc_session (a frozen build, so that rebuilding this checkout does not
+per session), drawn as <task>_table.png; the .md ends with the sessions the command names that have not finished yet
+(a method may have its own seeds: --seeds-of bt=1-5). --exe runs another build's hsbc_session (a frozen build, so that rebuilding this checkout does not
 change what is measured); its config comes from --config-dir (default: this checkout's config/).
 """
 import argparse
@@ -79,7 +80,7 @@ def seeds_arg(s):
             out += list(range(int(a), int(b) + 1))
         else:
             out.append(int(part))
-    return out
+    return list(dict.fromkeys(out))  # each seed once, in the order given
 
 
 def seeds_text(seeds):
@@ -369,6 +370,8 @@ def main():
             sep = ""
         if not sep or not seeds_of.get(m):
             sys.exit("table: --seeds-of takes METHOD=SEEDS, e.g. bt=1-5 (got '%s')" % x)
+        if [y.partition("=")[0] for y in a.seeds_of].count(m) > 1:
+            sys.exit("table: --seeds-of names %s more than once" % m)
     by_teacher = bool(a.teachers)
     out = a.out or os.path.join(ROOT, "bench/results/%s_%s.md" % (a.task, "bpref" if by_teacher else "table"))
     if by_teacher:
@@ -381,6 +384,8 @@ def main():
         except ValueError:
             sys.exit("table: --errors takes percentages 0..90 in steps of 10, e.g. 0,10,20,30 (got '%s')" % a.errors)
     methods = a.methods.split(",")
+    if len(set(methods)) < len(methods):
+        sys.exit("table: --methods names a method more than once (%s)" % a.methods)
     for m in seeds_of:
         if m not in methods:
             sys.exit("table: --seeds-of %s: not one of --methods (%s)" % (m, a.methods))
@@ -479,13 +484,15 @@ def main():
         st = stage_times(outdir) or {}
         r["_stages"] = st
         r["_seed"] = s
+        r["_dir"] = outdir
         results.setdefault((m, e), []).append(r)
         final_eval = r["wall_seconds"] - st["t_round"] if st else None
         seed_rows.append([10 * e if isinstance(e, int) else e, m, s, r["learned_return"], r["oracle_return"], r["fraction_of_oracle"], r["pearson"],
                           r["wall_seconds"], r.get("threads", ""), st.get("t_rollout"), st.get("t_query"),
                           st.get("t_train"), final_eval, os.path.relpath(outdir, a.sessions)])
 
-    eval_text, mixed_eval = sessions_evaluation([r for rs in results.values() for r in rs],
+    by_dir = {r["_dir"]: r for rs in results.values() for r in rs}  # a session two methods share, once
+    eval_text, mixed_eval = sessions_evaluation(list(by_dir.values()),
                                                 *eval_description(a.config_dir, a.task, a.set))
     if mixed_eval:
         print("table: warning: the sessions were not all evaluated the same way: %s" % eval_text, file=sys.stderr)
@@ -546,19 +553,21 @@ def main():
                 fmt(pm, "%.2f"), statistics.mean(wall), "/".join(map(str, thr)), stages))
             csv_rows.append([e if by_teacher else 10 * e, m, len(rs), "%.3f" % mean, "%.3f" % std, "%.3f" % om, "%.4f" % (mean / om),
                              "" if pm is None else "%.4f" % pm, "%.1f" % statistics.mean(wall)])
-    missing = []  # the sessions this command names that have not finished, so a table built piece by piece says so
-    for e in errors:
+    missing = {}  # the sessions this command names that have not finished, so a table built piece by piece says so
+    for e in errors:  # (error, the session folders) -> the methods they serve, their seeds
         for m in methods:
             done = set(r["_seed"] for r in results.get((m, e), []))
             left = [s for s in seeds_of.get(m, seeds) if s not in done]
             if left:
-                missing.append((m, e, left))
+                dirs = tuple(session_dir(a.sessions, a.task, m, e, s) for s in left)
+                missing.setdefault((e, dirs), ([], left))[0].append(m)
     if missing:
-        unfinished = set(d for m, e, s, d in todo if not os.path.exists(os.path.join(d, "summary.json")))
+        unfinished = set(d for _, dirs in missing for d in dirs)
         lines += ["", "**Not run yet** (%d session%s): %s." % (
             len(unfinished), "" if len(unfinished) == 1 else "s",
-            "; ".join("%s, %s: seed%s %s" % (label(m), condition_label(e), "s" if len(left) > 1 else "",
-                                             seeds_text(left)) for m, e, left in missing))]
+            "; ".join("%s, %s: seed%s %s" % (" = ".join(label(m) for m in ms), condition_label(e),
+                                             "s" if len(left) > 1 else "", seeds_text(left))
+                      for (e, _), (ms, left) in missing.items()))]
     text = "\n".join(lines) + "\n"
     os.makedirs(os.path.dirname(out), exist_ok=True)
     with open(out, "w") as f:

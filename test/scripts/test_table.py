@@ -133,6 +133,31 @@ class Table(unittest.TestCase):
             self.assertNotEqual(r.returncode, 0, bad)
             self.assertIn("--seeds-of", r.stderr)
 
+    def test_a_session_two_methods_share_runs_and_counts_once(self):
+        both = ["--methods", "hsbc-ref,hsbc-0.3"]  # at 20 %: both gamma 0.3, one session a seed
+        self.assertEqual(self.table("1", both).returncode, 0)
+        r = self.table("1,3", both + ["--set", "task_overrides.eval_mppi.samples=64"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(self.calls(), ["1", "3"])
+        self.assertIn("MPPI 512/25/0.75 on the ensemble mean, 200 steps (1 session); "
+                      "MPPI 64/25/0.75 on the ensemble mean, 200 steps (1 session)", self.report())
+        r = self.table("1,3-4,6", both + ["--report-only"])
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("**Not run yet** (2 sessions): HSBC, reference threshold (gamma (E+1)/10) = HSBC, gamma 0.3, "
+                      "20 %: seeds 4, 6.", self.report())
+
+    def test_a_method_or_seed_named_twice(self):
+        r = self.table("1,1")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(self.calls(), ["1"])
+        self.assertIn("| BT (PEBBLE) | 1 | 101.0 ± 0.0 | 101 |", self.report())
+        r = self.table("1", ["--methods", "bt,bt", "--report-only"])
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("more than once", r.stderr)
+        r = self.table("1", ["--seeds-of", "bt=1", "--seeds-of", "bt=2", "--report-only"])
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("--seeds-of names bt more than once", r.stderr)
+
     def test_the_table_names_its_sessions_evaluation_and_warns_when_they_differ(self):
         self.assertEqual(self.table("1").returncode, 0)
         self.assertIn("final evaluation: MPPI 512/25/0.75 on the ensemble mean, 200 steps,", self.report())
