@@ -85,17 +85,13 @@ def seeds_arg(s):
 
 def seeds_text(seeds):
     """1,2,3,5 -> '1-3, 5' (the inverse of seeds_arg, for a report)."""
-    parts, run = [], []
-    for x in sorted(seeds):
-        if run and x == run[-1] + 1:
-            run.append(x)
-            continue
-        if run:
-            parts.append("%d-%d" % (run[0], run[-1]) if len(run) > 1 else "%d" % run[0])
-        run = [x]
-    if run:
-        parts.append("%d-%d" % (run[0], run[-1]) if len(run) > 1 else "%d" % run[0])
-    return ", ".join(parts)
+    runs = []
+    for x in sorted(set(seeds)):
+        if runs and x == runs[-1][1] + 1:
+            runs[-1][1] = x
+        else:
+            runs.append([x, x])
+    return ", ".join("%d-%d" % (a, b) if b > a else "%d" % a for a, b in runs)
 
 
 def method_settings(method, e):
