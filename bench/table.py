@@ -83,15 +83,15 @@ def seeds_arg(s):
     return list(dict.fromkeys(out))  # each seed once, in the order given
 
 
-def seeds_text(seeds):
-    """1,2,3,5 -> '1-3, 5' (the inverse of seeds_arg, for a report)."""
+def seeds_text(seeds, sep=", "):
+    """1,2,3,5 -> '1-3, 5' for a report; with sep="," what seeds_arg reads."""
     runs = []
     for x in sorted(set(seeds)):
         if runs and x == runs[-1][1] + 1:
             runs[-1][1] = x
         else:
             runs.append([x, x])
-    return ", ".join("%d-%d" % (a, b) if b > a else "%d" % a for a, b in runs)
+    return sep.join("%d-%d" % (a, b) if b > a else "%d" % a for a, b in runs)
 
 
 def method_settings(method, e):
@@ -360,14 +360,14 @@ def main():
     seeds_of = {}
     for x in a.seeds_of:
         m, sep, v = x.partition("=")
-        try:
-            seeds_of[m] = seeds_arg(v)
-        except ValueError:
-            sep = ""
-        if not sep or not seeds_of.get(m):
-            sys.exit("table: --seeds-of takes METHOD=SEEDS, e.g. bt=1-5 (got '%s')" % x)
-        if [y.partition("=")[0] for y in a.seeds_of].count(m) > 1:
+        if m in seeds_of:
             sys.exit("table: --seeds-of names %s more than once" % m)
+        try:
+            seeds_of[m] = seeds_arg(v) if sep else []
+        except ValueError:
+            seeds_of[m] = []
+        if not seeds_of[m]:
+            sys.exit("table: --seeds-of takes METHOD=SEEDS, e.g. bt=1-5 (got '%s')" % x)
     by_teacher = bool(a.teachers)
     out = a.out or os.path.join(ROOT, "bench/results/%s_%s.md" % (a.task, "bpref" if by_teacher else "table"))
     if by_teacher:
@@ -493,8 +493,8 @@ def main():
     if mixed_eval:
         print("table: warning: the sessions were not all evaluated the same way: %s" % eval_text, file=sys.stderr)
     cmd = "bench/table.py --task %s %s --methods %s --seeds %s%s%s" % (
-        a.task, "--teachers " + a.teachers if by_teacher else "--errors " + a.errors, a.methods, seeds_text(seeds).replace(" ", ""),
-        "".join(" --seeds-of %s=%s" % (m, seeds_text(v).replace(" ", "")) for m, v in seeds_of.items()),
+        a.task, "--teachers " + a.teachers if by_teacher else "--errors " + a.errors, a.methods, seeds_text(seeds, ","),
+        "".join(" --seeds-of %s=%s" % (m, seeds_text(v, ",")) for m, v in seeds_of.items()),
         "".join(" --set " + x for x in a.set))
     teacher_line = ("Teacher: as named in each row (include/hsbc_alignment/core/teacher.hpp); %d rounds" %
                     spec["rounds"][1]) if by_teacher else (
