@@ -327,6 +327,12 @@ def fmt(x, spec="%.1f"):
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else spec % x
 
 
+def chart_command(base, methods, paper_marks):
+    """plot_session.py drawing base.csv as base.png, its bars in the order of --methods (a comma-separated list)."""
+    return ["/usr/bin/python3", os.path.join(ROOT, "scripts/plot_session.py"), "--table", base + ".csv",
+            "-o", base + ".png", "--methods", methods] + list(paper_marks)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="cartpole", choices=sorted(TASKS))
@@ -580,8 +586,7 @@ def main():
     print(text)
     print("wrote %s, %s.csv, %s_seeds.csv" % (out, base, base))
     if csv_rows and not by_teacher:  # the table as fraction-of-oracle bars
-        rc = subprocess.call(["/usr/bin/python3", os.path.join(ROOT, "scripts/plot_session.py"), "--table", base + ".csv",
-                              "-o", base + ".png", "--methods", a.methods] + paper_marks)
+        rc = subprocess.call(chart_command(base, a.methods, paper_marks))
         if rc != 0:
             print("table: no %s.png (plot_session.py failed)" % base)
 

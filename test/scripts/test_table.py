@@ -146,6 +146,19 @@ class Table(unittest.TestCase):
         self.assertIn("**Not run yet** (2 sessions): HSBC, reference threshold (gamma (E+1)/10) = HSBC, gamma 0.3, "
                       "20 %: seeds 4, 6.", self.report())
 
+    def test_the_chart_draws_bars_in_the_order_of_methods(self):
+        # bt has rows at 0 and 20 %, rime at 20 % only, so the CSV lists bt first whatever --methods says
+        self.assertEqual(self.table("1", ["--errors", "0"]).returncode, 0)
+        self.assertEqual(self.table("1", ["--methods", "rime"]).returncode, 0)
+        charts = {}
+        for order in ("bt,rime", "rime,bt"):
+            r = self.table("1", ["--errors", "0,20", "--methods", order, "--report-only"])
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with open(os.path.join(self.tmp, "t.png"), "rb") as f:
+                charts[order] = f.read()
+        self.assertTrue(charts["bt,rime"].startswith(b"\x89PNG"))
+        self.assertNotEqual(charts["bt,rime"], charts["rime,bt"], "the chart ignores the order of --methods")
+
     def test_a_method_or_seed_named_twice(self):
         r = self.table("1,1")
         self.assertEqual(r.returncode, 0, r.stderr)
