@@ -38,7 +38,7 @@ fi
 [ -z "$overrides" ] || launch_args+=("args:=$overrides")
 # shellcheck disable=SC1091
 source "$ROOT/.catkin_ws/devel/setup.bash"
-cd "$ROOT"
+# it stays in the caller's directory: the nodes take relative paths (task:=robot.yaml, session_dir:=s1) from there
 
 master_online() { python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'; }
 # roslaunch ends with status 0 also when the learner refused the session (or it was stopped): the session's end is

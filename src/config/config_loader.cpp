@@ -301,9 +301,17 @@ RewardExpressionSpec load_declared_reward(const std::string& path, const std::st
 }
 
 std::string resolve_task(const std::string& name_or_path, const std::string& config_dir) {
-  if (name_or_path.find('/') != std::string::npos || name_or_path.find(".yaml") != std::string::npos) {
-    if (!file_exists(name_or_path)) throw std::invalid_argument("task: cannot open task file '" + name_or_path + "'");
-    return name_or_path;
+  const auto ends_with = [&](const std::string& tail) {
+    return name_or_path.size() >= tail.size() && name_or_path.compare(name_or_path.size() - tail.size(), tail.size(), tail) == 0;
+  };
+  if (name_or_path.find('/') != std::string::npos || ends_with(".yaml") || ends_with(".yml")) {
+    if (file_exists(name_or_path)) return name_or_path;
+    std::string where;
+    if (name_or_path.front() != '/') {
+      std::error_code ec;
+      where = " (a relative path, taken from the working directory " + std::filesystem::current_path(ec).string() + ")";
+    }
+    throw std::invalid_argument("task: cannot open task file '" + name_or_path + "'" + where);
   }
   const std::string p = config_dir + "/tasks/" + name_or_path + ".yaml";
   if (!file_exists(p)) throw std::invalid_argument("task: unknown task '" + name_or_path + "' (no " + p + ")");

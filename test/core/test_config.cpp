@@ -135,6 +135,36 @@ TEST(Config, BadTaskFilesNameTheFileOrField) {
   EXPECT_NE(msg.find("(from the override 'task_overrides.frame_skip=0')"), std::string::npos) << msg;
 }
 
+// A value with a "/" or ending in .yaml / .yml is a path; a relative one that is missing says where it was looked for.
+TEST(Config, TaskPathsAndNames) {
+  const std::string yml = write_tmp("t_task.yml", "x: 1\n");
+  EXPECT_EQ(resolve_task(yml, kConfig), yml);
+  EXPECT_EQ(resolve_task("cartpole", kConfig), kConfig + "/tasks/cartpole.yaml");
+  const std::string cwd = std::filesystem::current_path().string();
+  for (const std::string rel : {"no_such_robot.yml", "no_such_robot.yaml", "no_such_dir/robot"}) {
+    try {
+      resolve_task(rel, kConfig);
+      ADD_FAILURE() << rel << " resolved";
+    } catch (const std::invalid_argument& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("cannot open task file '" + rel + "' (a relative path, taken from the working directory " +
+                         cwd + ")"), std::string::npos) << msg;
+    }
+  }
+  try {
+    resolve_task("/no/such/robot.yaml", kConfig);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()), "task: cannot open task file '/no/such/robot.yaml'");
+  }
+  try {
+    resolve_task("robot_yml", kConfig);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown task 'robot_yml'"), std::string::npos) << e.what();
+  }
+}
+
 // A key given on the command line is named as such, not blamed on the file it was laid over.
 TEST(Config, ErrorsNameTheOverrideAKeyCameFrom) {
   struct Case {

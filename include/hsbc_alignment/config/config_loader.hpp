@@ -16,7 +16,8 @@ TaskSpec load_task_file(const std::string& path);
 /// of several, e.g. config/rewards/builtin_declared.yaml.
 RewardExpressionSpec load_declared_reward(const std::string& path, const std::string& name);
 
-/// Finds a task by name (config/tasks/<name>.yaml under the package's config directory) or by path.
+/// Finds a task by name (config/tasks/<name>.yaml under the package's config directory) or by path (any value with a
+/// "/" or ending in .yaml or .yml; a relative one from the working directory).
 std::string resolve_task(const std::string& name_or_path, const std::string& config_dir);
 
 /// Loads a session YAML and applies overrides "key=value" (dotted keys, e.g. hsbc.max_steps=200).
