@@ -1,0 +1,63 @@
+#!/usr/bin/python3
+"""Relative paths in launch arguments mean the directory roslaunch was started in, not ROS_HOME, where roslaunch
+starts its nodes: a user's own task file next to them (task:=robot.yaml), session_dir:=s1, and replay.launch's
+dataset:=s1/preferences.log. Runs run_session.sh (its own master, on a private port) in a fresh directory: a short
+reacher session, then a replay of its dataset. Needs the build (HSBC_NO_SETUP=1); about half a minute.
+
+    /usr/bin/python3 test/scripts/test_launch_paths.py     (or through nosetests)
+"""
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import unittest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+class LaunchPaths(unittest.TestCase):
+    def setUp(self):
+        self.work = tempfile.mkdtemp(prefix="hsbc launch paths ")  # a space in the path, too
+        self.ros_home = os.path.join(self.work, "ros_home")
+        os.makedirs(self.ros_home)
+        shutil.copy(os.path.join(ROOT, "models", "reacher.xml"), self.work)
+        with open(os.path.join(ROOT, "config", "tasks", "reacher.yaml")) as f:
+            task = f.read()
+        self.assertIn("../../models/reacher.xml", task)
+        with open(os.path.join(self.work, "robot.yaml"), "w") as f:
+            f.write(task.replace("../../models/reacher.xml", "reacher.xml"))
+
+    def tearDown(self):
+        shutil.rmtree(self.work, ignore_errors=True)
+
+    def run_session(self, *args):
+        env = dict(os.environ, HSBC_NO_SETUP="1", ROS_HOME=self.ros_home, PWD=self.work,
+                   ROS_MASTER_URI="http://localhost:11797")
+        return subprocess.run([os.path.join(ROOT, "scripts", "run_session.sh")] + list(args), cwd=self.work, env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600)
+
+    def summary(self, d):
+        with open(os.path.join(self.work, d, "summary.json")) as f:
+            return json.load(f)
+
+    def test_a_task_file_session_dir_and_dataset_given_relative(self):
+        r = self.run_session("task:=robot.yaml", "session_dir:=s1", "rounds:=1", "hsbc.max_steps=20")
+        self.assertEqual(r.returncode, 0, r.stdout[-4000:])
+        s = self.summary("s1")
+        self.assertEqual(os.path.realpath(s["task_file"]), os.path.realpath(os.path.join(self.work, "robot.yaml")))
+        self.assertEqual(s["labels"], 10)
+        self.assertTrue(os.path.isfile(os.path.join(self.work, "s1", "preferences.log")))  # the server's, too
+        self.assertFalse(os.path.exists(os.path.join(self.ros_home, "s1")), "a node wrote into ROS_HOME")
+
+        r = self.run_session("replay.launch", "dataset:=s1/preferences.log", "task:=robot.yaml", "session_dir:=r1",
+                             "method:=bt")
+        self.assertEqual(r.returncode, 0, r.stdout[-4000:])
+        s = self.summary("r1")
+        self.assertEqual(s["method"], "bt")
+        self.assertEqual(s["labels"], 10)
+        self.assertFalse(os.path.exists(os.path.join(self.ros_home, "r1")), "a node wrote into ROS_HOME")
+
+
+if __name__ == "__main__":
+    unittest.main()
