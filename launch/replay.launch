@@ -13,7 +13,8 @@
   <arg name="gamma" default="0.3" doc="HSBC's cut: a member may disagree with N - floor((1 - gamma) N) labels of a batch; auto: estimated from the labels"/>
   <arg name="seed" default="1"/>
   <arg name="threads" default="2"/>
-  <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_replay)"/>
+  <!-- not $HSBC_SESSION_DIR, which names a session of learn.launch: a replay needs a directory of its own -->
+  <arg name="session_dir" default="/tmp/hsbc_replay"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
   <arg name="args" default=""/>
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">

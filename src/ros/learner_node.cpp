@@ -41,6 +41,19 @@ bool topics_subscribed(const std::vector<std::string>& topics) {
 }
 }  // namespace
 
+std::string resume_relevant_args(const std::string& learner_args) {
+  std::istringstream in(learner_args);
+  std::string out;
+  for (std::string line; std::getline(in, line);) {
+    const std::string key = line.substr(0, line.find('='));
+    const std::string task_key = "task_overrides.";
+    const std::string setting = key.rfind(task_key, 0) == 0 ? "task." + key.substr(task_key.size()) : key;
+    if (key == "threads" || key == "output_dir" || hsbc::is_evaluation_setting(setting)) continue;
+    out += line + "\n";
+  }
+  return out;
+}
+
 LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh_(pnh) {
   const std::string config_dir = hsbc::default_config_dir();
   const std::string config = param_or<std::string>(pnh, "config", config_dir + "/session.yaml");
@@ -74,6 +87,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
   }
   cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
   if (resume && cfg_.output_dir.empty()) throw std::invalid_argument("parameter ~resume needs a session_dir");
+  std::string settings_text;  // learner_args.txt: the session's settings, kept so that a resume continues it
   if (!cfg_.output_dir.empty()) {
     // the settings of the session, kept so that a resume continues the same session
     std::ostringstream settings;
@@ -87,13 +101,13 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       std::ifstream in(settings_path);
       std::stringstream before;
       before << in.rdbuf();
-      if (in && before.str() != settings.str())
+      if (in && resume_relevant_args(before.str()) != resume_relevant_args(settings.str()))
         throw std::invalid_argument("~resume: the settings differ from the session's: start it again with the launch "
-                                    "arguments it was started with (task:=, teacher:=, args:=, ...) and resume:=true; "
+                                    "arguments it was started with (task:=, teacher:=, args:=, ...; threads, the evaluation's settings and "
+                                    "the directory's spelling may differ) and resume:=true; "
                                     "the session's (" + settings_path + "):\n" + before.str() + "now:\n" + settings.str());
     }
-    hsbc::Session::make_output_dir(cfg_.output_dir);
-    std::ofstream(settings_path) << settings.str();
+    settings_text = settings.str();
   }
   std::string resumed;
   if (resume) {  // from the checkpoint; the open round takes the dataset's answers to its queries
@@ -105,6 +119,10 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
              dataset.c_str(), recorded_.answered());
   } else {
     session_ = std::make_unique<hsbc::Session>(cfg_);
+  }
+  if (!settings_text.empty()) {  // once the session has been taken up: a refused resume touches no file
+    hsbc::Session::make_output_dir(cfg_.output_dir);
+    std::ofstream(cfg_.output_dir + "/learner_args.txt") << settings_text;
   }
   std::vector<std::string> planner_actions;
   const int n_planners = param_or<int>(pnh, "planners", 0);

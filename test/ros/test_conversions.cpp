@@ -6,6 +6,7 @@
 #include "hsbc_alignment/core/rng.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/dataset_bag.hpp"
+#include "hsbc_alignment/ros/learner_node.hpp"
 #include "hsbc_alignment/ros/node_main.hpp"
 
 #include <unistd.h>
@@ -384,4 +385,20 @@ TEST(LaunchDirectory, ANodeInRosHomeMovesToWhereRoslaunchRan) {
   restore("ROS_HOME", old_ros_home);
   restore("HOME", old_home);
   fs::remove_all(top);
+}
+
+// A ROS session's resume compares its learner_args.txt with the new arguments, but for what a resume may change:
+// the thread count, the evaluation's settings and how the directory is named.
+TEST(LearnerArgs, AResumeMayChangeThreadsTheEvaluationAndTheDirectorysName) {
+  const std::string was = "config /c/session.yaml\ntask=cartpole\nseed=7\nthreads=2\n"
+                          "task_overrides.eval_mppi.samples=64\ntask_overrides.train_mppi.samples=32\noutput_dir=/tmp/s\n";
+  EXPECT_EQ(resume_relevant_args(was), "config /c/session.yaml\ntask=cartpole\nseed=7\ntask_overrides.train_mppi.samples=32\n");
+  EXPECT_EQ(resume_relevant_args(was),
+            resume_relevant_args("config /c/session.yaml\ntask=cartpole\nseed=7\nthreads=1\neval_rollouts=3\n"
+                                 "task_overrides.eval_length=99\ntask_overrides.train_mppi.samples=32\noutput_dir=s\n"));
+  for (const std::string now : {"config /c/session.yaml\ntask=cartpole\nseed=8\ntask_overrides.train_mppi.samples=32\n",
+                                "config /c/session.yaml\ntask=cartpole\nseed=7\ntask_overrides.train_mppi.samples=64\n",
+                                "config /c/other.yaml\ntask=cartpole\nseed=7\ntask_overrides.train_mppi.samples=32\n",
+                                "config /c/session.yaml\ntask=cartpole\nseed=7\n"})
+    EXPECT_NE(resume_relevant_args(was), resume_relevant_args(now)) << now;
 }

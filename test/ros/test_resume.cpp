@@ -90,9 +90,9 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
 
   // resumes the session and waits for its end; true when the learner says "done" and exits 0
   int st = 0;
-  auto resume_to_end = [&](int resume_rounds) {
+  auto resume_to_end = [&](int resume_rounds, const std::string& how_dir = "", const std::string& how_args = "") {
     last = hsbc_alignment::LearningStatus();
-    const pid_t p = start_learner(dir, args, true, resume_rounds);
+    const pid_t p = start_learner(how_dir.empty() ? dir : how_dir, how_args.empty() ? args : how_args, true, resume_rounds);
     const bool ended = spin_until([&] { return last.state == "done" || last.state == "failed"; }, 200);
     waitpid(p, &st, 0);
     return ended && last.state == "done" && WIFEXITED(st) && WEXITSTATUS(st) == 0;
@@ -125,8 +125,24 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
     std::string line;
     for (int i = 0; i <= killed_after && std::getline(rows, line); ++i) done_rows += line + "\n";
   }
+  // a resume with other settings is refused, touching no file
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string a = args;
+    const size_t at = a.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? a : a.replace(at, from.size(), to);
+  };
+  const std::string rows_before = slurp(dir + "/rounds.csv");
+  pid = start_learner(dir, with("seed=7", "seed=8"), true);
+  waitpid(pid, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "a resume with another seed must be refused";
+  EXPECT_EQ(slurp(dir + "/rounds.csv"), rows_before);
+
+  // resumed with another thread count, the directory named another way (as hsbc_session's
+  // resume allows: the session is the same)
   resumed = true;
-  ASSERT_TRUE(resume_to_end(0)) << last.state << ": " << last.message;
+  ASSERT_TRUE(resume_to_end(0, dir + "/", with("threads=2", "threads=1")))
+      << last.state << ": " << last.message;
   EXPECT_EQ(last.round, 6);
   // resumed from the checkpoint of the last round completed before the kill (or of the one it was ending), without
   // running a completed round again
@@ -151,6 +167,8 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
 
   // the same session without ROS and without a crash
   auto ov = split(args);
+  for (auto& o : ov)
+    if (o == "threads=2") o = "threads=1";  // as the resume ran (summary.json names it); the session is the same
   const std::string ref_dir = dir + "_uninterrupted";
   std::system(("rm -rf '" + ref_dir + "'").c_str());
   ov.push_back("output_dir=" + ref_dir);
