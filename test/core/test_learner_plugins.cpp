@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
@@ -138,7 +139,15 @@ TEST(LearnerRegistry, SettingsByNameAreTypedAndExact) {
 TEST(LearnerRegistry, UnknownMethodsAndSectionsAreNamed) {
   const std::string cd = HSBC_TEST_CONFIG_DIR;
   const std::string m = error_of([&] { load_session(cd + "/session.yaml", {"method=dpo"}, cd); });
-  EXPECT_EQ(m.rfind("method: unknown method 'dpo' (registered: bt, counting_test, hsbc, mae, rime, tce)", 0), 0u) << m;
+  EXPECT_EQ(m.rfind("method: unknown method 'dpo' (registered: " + learner_list() + ")", 0), 0u) << m;
+  // the list in the message is every registered learner, in order (a learner added later joins it; no test names it)
+  const std::vector<std::string> names = learner_names();
+  EXPECT_TRUE(std::is_sorted(names.begin(), names.end()));
+  std::string listed;
+  for (const auto& n : names) listed += (listed.empty() ? "" : ", ") + n;
+  EXPECT_EQ(learner_list(), listed);
+  for (const std::string builtin : {"bt", "counting_test", "hsbc", "mae", "rime", "tce"})
+    EXPECT_NE(std::find(names.begin(), names.end(), builtin), names.end()) << builtin;
   SessionConfig c = load_session(cd + "/session.yaml", {}, cd);
   c.learner_params["nope"]["x"] = "1";
   const std::string s = error_of([&] { c.validate(); });
