@@ -9,38 +9,35 @@
 <launch>
   <!-- the nodes' log lines reach a pipe line by line (roslaunch ... | tee log), not when a buffer fills -->
   <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>
-  <arg name="task" default="cartpole"/>
+  <arg name="task" default="cartpole" doc="a task name under config/tasks (cartpole, walker, humanoid, reacher) or a task YAML (a relative path: from where roslaunch runs)"/>
   <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
-  <arg name="teacher" default="flips:2"/>
-  <arg name="teacher_delay" default="0"/>
-  <arg name="teacher_limit" default="0"/>  <!-- the teacher answers only the first this many queries (0: all) -->
+  <arg name="teacher" default="flips:2" doc="the synthetic teacher (flips:E, mistake:EPS, stoc:BETA, ..., chained with +); none: people or a program answer"/>
+  <arg name="teacher_delay" default="0" doc="seconds the synthetic teacher waits per group of queries"/>
+  <arg name="teacher_limit" default="0" doc="the synthetic teacher answers only the first this many queries (0: all)"/>
   <arg name="gamma" default="0.3" doc="HSBC's cut: a member may disagree with N - floor((1 - gamma) N) labels of a batch; auto: estimated from the labels"/>
-  <arg name="seed" default="1"/>
-  <arg name="rounds" default="51"/>
-  <arg name="threads" default="2"/>
-  <arg name="planners" default="1"/>  <!-- planner nodes; 0: plan inside the learner -->
-  <arg name="planner_threads" default="$(arg threads)"/>  <!-- MPPI threads of each planner node -->
-  <!-- rollouts requested at once; each planner gets one. The session depends on it (not on the planner count):
-       set it explicitly to compare sessions run with different numbers of planners -->
-  <arg name="parallel_rollouts" default="$(eval max(1, int(planners)))"/>
-  <arg name="planner_rate" default="30"/>  <!-- Hz of the planners' JointState / tf while they execute; 0: off -->
-  <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_session)"/>
-  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
-  <arg name="args" default=""/>  <!-- more session overrides, "key=value key=value" (hsbc_session's syntax) -->
-  <arg name="ttl" default="0"/>  <!-- seconds a query stays asked before it is asked again; 0: never -->
-  <arg name="sync" default="false"/>  <!-- fdatasync every dataset record -->
-  <arg name="resume" default="false"/>  <!-- continue the session in session_dir (after a crash or a kill) -->
-  <arg name="resume_rounds" default="0"/>  <!-- with resume: the session's rounds set anew (as many as done: end it there); 0: its own -->
-  <arg name="bag" default=""/>  <!-- also write the preference dataset (queries and answers) to this bag file -->
+  <arg name="seed" default="1" doc="one seed fixes the whole session, whatever the thread count"/>
+  <arg name="rounds" default="51" doc="rounds of N labels"/>
+  <arg name="threads" default="2" doc="threads of the learner (training; planning with planners:=0) and, unless planner_threads says otherwise, of each planner"/>
+  <arg name="planners" default="1" doc="planner nodes (0: plan inside the learner)"/>
+  <arg name="planner_threads" default="$(arg threads)" doc="MPPI threads of each planner node"/>
+  <arg name="parallel_rollouts" default="$(eval max(1, int(planners)))" doc="rollouts requested at once, one per planner; the session depends on it (not on the planner count): set it to compare sessions run with different numbers of planners"/>
+  <arg name="planner_rate" default="30" doc="Hz of the planners' JointState / tf while they execute; 0: off"/>
+  <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_session)" doc="the session's directory (a relative path: from where roslaunch runs)"/>
+  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
+  <arg name="args" default="" doc="more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
+  <arg name="ttl" default="0" doc="seconds a query stays asked before it is asked again; 0: never"/>
+  <arg name="sync" default="false" doc="fdatasync every dataset record"/>
+  <arg name="resume" default="false" doc="continue the session in session_dir (after a crash or a kill), with the arguments it was started with"/>
+  <arg name="resume_rounds" default="0" doc="with resume: the session's rounds set anew (as many as done: end it there); 0: its own"/>
+  <arg name="bag" default="" doc="also write the preference dataset (queries and answers) to this bag file"/>
   <!-- a node that is killed or crashes is started again (scripts/respawn_node.py): the learner resumes from its
        checkpoint, the server reopens its dataset, the teacher takes its answer stream back; false: it stays dead -->
-  <arg name="respawn" default="true"/>
+  <arg name="respawn" default="true" doc="a node that is killed or crashes is started again and the session goes on; false: it stays dead"/>
   <arg name="node_prefix" value="$(eval find('hsbc_alignment') + '/scripts/respawn_node.py' if respawn else '')"/>
   <!-- the learner's: also ends the launch when the session has ended (a launch that started its own master would
        otherwise stay up with it) -->
   <arg name="learner_prefix" value="$(eval find('hsbc_alignment') + '/scripts/respawn_node.py --end-launch' + ('' if respawn else ' --max-restarts 0'))"/>
-  <!-- the topic whose "done" ends the other nodes ("": they run until stopped) -->
-  <arg name="session_status" default="/learner/status"/>
+  <arg name="session_status" default="/learner/status" doc="the topic whose done ends the other nodes (empty: they run until stopped)"/>
   <!-- the session's teacher setting: "none" when people answer (the task then needs no ground-truth reward) -->
   <arg name="session_teacher" value="$(arg teacher)"/>
   <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>

@@ -7,16 +7,16 @@
 <launch>
   <!-- the nodes' log lines reach a pipe line by line (roslaunch ... | tee log), not when a buffer fills -->
   <env name="ROSCONSOLE_STDOUT_LINE_BUFFERED" value="1"/>
-  <arg name="dataset"/>
-  <arg name="task" default="cartpole"/>
+  <arg name="dataset" doc="the recorded dataset: a session's preferences.log or a bag (a relative path: from where roslaunch runs)"/>
+  <arg name="task" default="cartpole" doc="the dataset's task: a name under config/tasks or a task YAML"/>
   <arg name="method" default="hsbc" doc="the learner: hsbc, bt or any registered one (rosrun hsbc_alignment hsbc_session --learners lists them with their settings)"/>
   <arg name="gamma" default="0.3" doc="HSBC's cut: a member may disagree with N - floor((1 - gamma) N) labels of a batch; auto: estimated from the labels"/>
-  <arg name="seed" default="1"/>
-  <arg name="threads" default="2"/>
+  <arg name="seed" default="1" doc="one seed fixes the whole session, whatever the thread count"/>
+  <arg name="threads" default="2" doc="threads of the learner"/>
   <!-- not $HSBC_SESSION_DIR, which names a session of learn.launch: a replay needs a directory of its own -->
-  <arg name="session_dir" default="/tmp/hsbc_replay"/>
-  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml"/>
-  <arg name="args" default=""/>
+  <arg name="session_dir" default="/tmp/hsbc_replay" doc="the replay's own directory (a relative path: from where roslaunch runs)"/>
+  <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
+  <arg name="args" default="" doc="more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
