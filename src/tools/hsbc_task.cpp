@@ -173,7 +173,7 @@ int run_init(int argc, char** argv) {
       std::ofstream f(out);
       f << text;
       if (!f) throw std::runtime_error("cannot write '" + out + "'");
-      std::cout << "wrote " << out << ": check it with hsbc_task check " << out << "\n";
+      std::cout << "wrote " << out << ": check it with rosrun hsbc_alignment hsbc_task check " << out << "\n";
     }
     return 0;
   } catch (const std::exception& e) {
