@@ -24,12 +24,12 @@
   <arg name="planner_rate" default="30" doc="Hz of the planners' JointState / tf while they execute; 0: off"/>
   <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_session)" doc="the session's directory (a relative path: from where roslaunch runs)"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
-  <arg name="args" default="" doc="more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
+  <arg name="args" default="" doc="(optional, empty by default) more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
   <arg name="ttl" default="0" doc="seconds a query stays asked before it is asked again; 0: never"/>
   <arg name="sync" default="false" doc="fdatasync every dataset record"/>
   <arg name="resume" default="false" doc="continue the session in session_dir (after a crash or a kill), with the arguments it was started with"/>
   <arg name="resume_rounds" default="0" doc="with resume: the session's rounds set anew (as many as done: end it there); 0: its own"/>
-  <arg name="bag" default="" doc="also write the preference dataset (queries and answers) to this bag file"/>
+  <arg name="bag" default="" doc="(optional, empty by default) also write the preference dataset (queries and answers) to this bag file"/>
   <!-- a node that is killed or crashes is started again (scripts/respawn_node.py): the learner resumes from its
        checkpoint, the server reopens its dataset, the teacher takes its answer stream back; false: it stays dead -->
   <arg name="respawn" default="true" doc="a node that is killed or crashes is started again and the session goes on; false: it stays dead"/>

@@ -21,7 +21,7 @@
   <arg name="threads" default="2" doc="threads of the learner and of each planner"/>
   <arg name="session_dir" default="$(optenv HSBC_SESSION_DIR /tmp/hsbc_human)" doc="the session's directory (a relative path: from where roslaunch runs)"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
-  <arg name="args" default="" doc="more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
+  <arg name="args" default="" doc="(optional, empty by default) more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
   <arg name="ttl" default="0" doc="seconds a query stays asked before it is asked again; 0: never"/>
   <arg name="resume" default="false" doc="continue the session in session_dir (after a crash or a kill), with the arguments it was started with"/>
   <arg name="resume_rounds" default="0" doc="with resume: the session's rounds set anew (as many as done: end it there); 0: its own"/>

@@ -16,7 +16,7 @@
   <!-- not $HSBC_SESSION_DIR, which names a session of learn.launch: a replay needs a directory of its own -->
   <arg name="session_dir" default="/tmp/hsbc_replay" doc="the replay's own directory (a relative path: from where roslaunch runs)"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
-  <arg name="args" default="" doc="more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
+  <arg name="args" default="" doc="(optional, empty by default) more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">
     <param name="config" value="$(arg config)"/>
     <param name="session_dir" value="$(arg session_dir)"/>
