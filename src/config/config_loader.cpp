@@ -9,6 +9,7 @@
 #include <set>
 #include <stdexcept>
 #include <system_error>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -57,12 +58,16 @@ std::string dir_of(const std::string& path) {
   return s == std::string::npos ? "." : path.substr(0, s);
 }
 
-bool file_exists(const std::string& p) {
+bool file_exists(const std::string& p) {  // a file that opens: not a directory
+  std::error_code ec;
+  if (std::filesystem::is_directory(p, ec)) return false;
   std::ifstream f(p);
   return static_cast<bool>(f);
 }
 
 YAML::Node load_yaml(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw std::invalid_argument("config: '" + path + "' is a directory, not a YAML file");
   if (!file_exists(path)) throw std::invalid_argument("config: cannot open '" + path + "'");
   try {
     return YAML::LoadFile(path);
@@ -77,8 +82,8 @@ class Reader {
   Reader(const YAML::Node& n, Source file, std::string prefix) : n_(n), file_(std::move(file)), prefix_(std::move(prefix)) {
     if (n_ && !n_.IsNull() && !n_.IsMap()) bad(file_, prefix_.empty() ? "config" : prefix_, "must be a mapping");
   }
-  template <class T>
-  void get(const std::string& key, T& out, bool required = false) {
+  template <class T>  // what: what the value must be, for the message (default: its type's)
+  void get(const std::string& key, T& out, bool required = false, const std::string& what = "") {
     seen_.insert(key);
     const YAML::Node v = n_ ? n_[key] : YAML::Node();
     if (!v || v.IsNull()) {
@@ -88,8 +93,17 @@ class Reader {
     try {
       out = v.as<T>();
     } catch (const YAML::Exception&) {
-      bad(file_, full(key), "has the wrong type ('" + YAML::Dump(v) + "')");
+      bad(file_, full(key), "must be " + (what.empty() ? expected<T>() : what) + " ('" + YAML::Dump(v) + "')");
     }
+  }
+  template <class T>
+  static std::string expected() {
+    if constexpr (std::is_same_v<T, bool>) return "true or false";
+    else if constexpr (std::is_integral_v<T> && std::is_unsigned_v<T>) return "a whole number >= 0";
+    else if constexpr (std::is_integral_v<T>) return "a whole number";
+    else if constexpr (std::is_floating_point_v<T>) return "a number";
+    else if constexpr (std::is_same_v<T, std::string>) return "a string";
+    else return "of another type";
   }
   template <class T>
   void get(const std::string& key, std::optional<T>& out) {  // left unset when the key is absent or null
@@ -306,6 +320,9 @@ std::string resolve_task(const std::string& name_or_path, const std::string& con
   };
   if (name_or_path.find('/') != std::string::npos || ends_with(".yaml") || ends_with(".yml")) {
     if (file_exists(name_or_path)) return name_or_path;
+    std::error_code ec;
+    if (std::filesystem::is_directory(name_or_path, ec))
+      throw std::invalid_argument("task: '" + name_or_path + "' is a directory, not a task file");
     std::string where;
     if (name_or_path.front() != '/') {
       std::error_code ec;
@@ -366,7 +383,7 @@ SessionConfig load_session(const std::string& path, const std::vector<std::strin
     if (g && g.IsScalar() && g.Scalar() == "auto")
       c.gamma_auto = true;
     else
-      r.get("gamma", c.gamma);
+      r.get("gamma", c.gamma, false, "a number or auto");
   }
   r.get("seed", c.seed);
   r.get("rounds", c.rounds);

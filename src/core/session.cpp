@@ -88,7 +88,13 @@ void SessionConfig::validate() const {
   for (const auto& [name, v] : {std::pair<const char*, double>{"noise.start", noise_start}, {"noise.decay", noise_decay},
                                 {"noise.floor", noise_floor}})
     if (!(v >= 0) || !std::isfinite(v)) bad(name, "must be finite and >= 0");
-  if (teacher != "none") Teacher(teacher, 0);  // throws "teacher: ..." on a bad spec
+  if (teacher != "none") {
+    const Teacher t(teacher, 0);  // throws "teacher: ..." on a bad spec
+    for (const auto& st : t.stages())
+      if (st.kind == "flips" && st.param > batch_size)
+        bad("teacher", "flips:E flips E labels of each batch, and a batch holds batch_size = " +
+                           std::to_string(batch_size) + " (E = " + std::to_string(static_cast<long long>(st.param)) + ")");
+  }
   std::set<std::string> given;  // every section given, by the session or the task; the method's is validated below
   for (const auto& section : learner_params) {
     if (!find_learner(section.first))

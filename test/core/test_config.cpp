@@ -152,6 +152,12 @@ TEST(Config, TaskPathsAndNames) {
     }
   }
   try {
+    resolve_task(::testing::TempDir(), kConfig);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("is a directory, not a task file"), std::string::npos) << e.what();
+  }
+  try {
     resolve_task("/no/such/robot.yaml", kConfig);
     ADD_FAILURE();
   } catch (const std::invalid_argument& e) {
@@ -174,7 +180,11 @@ TEST(Config, ErrorsNameTheOverrideAKeyCameFrom) {
   const std::string file = "(in " + kConfig + "/session.yaml)";
   for (const auto& k : std::vector<Case>{
            {{"round=6"}, "round: unknown key", "(from the override 'round=6')"},
-           {{"members=x"}, "members: has the wrong type", "(from the override 'members=x')"},
+           {{"members=x"}, "members: must be a whole number ('x')", "(from the override 'members=x')"},
+           {{"seed=-1"}, "seed: must be a whole number >= 0 ('-1')", "(from the override 'seed=-1')"},
+           {{"gamma=x"}, "gamma: must be a number or auto", "(from the override 'gamma=x')"},
+           {{"teacher=flips:11"}, "teacher: flips:E flips E labels of each batch, and a batch holds batch_size = 10 (E = 11)",
+            "(from the override 'teacher=flips:11')"},
            {{"members=1"}, "members:", "(from the override 'members=1')"},
            {{"hsbc.patiance=0"}, "hsbc.patiance", "(from the override 'hsbc.patiance=0')"},
            {{"noise.stat=1"}, "noise.stat: unknown key", "(from the override 'noise.stat=1')"},
