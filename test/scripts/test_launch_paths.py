@@ -2,7 +2,8 @@
 """Relative paths in launch arguments mean the directory roslaunch was started in, not ROS_HOME, where roslaunch
 starts its nodes: a user's own task file next to them (task:=robot.yaml), session_dir:=s1, and replay.launch's
 dataset:=s1/preferences.log. Runs run_session.sh (its own master, on a private port) in a fresh directory: a short
-reacher session, then a replay of its dataset. Needs the build (HSBC_NO_SETUP=1); about half a minute.
+reacher session, then a replay of its dataset; and a launch argument of the wrong type is refused, naming what it
+must be. Needs the build (HSBC_NO_SETUP=1); about a minute.
 
     /usr/bin/python3 test/scripts/test_launch_paths.py     (or through nosetests)
 """
@@ -57,6 +58,12 @@ class LaunchPaths(unittest.TestCase):
         self.assertEqual(s["method"], "bt")
         self.assertEqual(s["labels"], 10)
         self.assertFalse(os.path.exists(os.path.join(self.ros_home, "r1")), "a node wrote into ROS_HOME")
+
+    def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
+        r = self.run_session("task:=robot.yaml", "session_dir:=s2", "ttl:=soon")
+        self.assertNotEqual(r.returncode, 0, r.stdout[-4000:])
+        self.assertIn("parameter /learner/ttl must be a number", r.stdout)
+        self.assertFalse(os.path.exists(os.path.join(self.work, "s2", "summary.json")))
 
 
 if __name__ == "__main__":

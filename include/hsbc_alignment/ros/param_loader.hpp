@@ -6,17 +6,29 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "hsbc_alignment/config/config_loader.hpp"
 
 namespace hsbc_ros {
 
+/// What a parameter of type T must be, for the message when it is not.
+template <class T>
+std::string param_kind() {
+  if constexpr (std::is_same_v<T, bool>) return "true or false";
+  else if constexpr (std::is_integral_v<T>) return "an integer";
+  else if constexpr (std::is_floating_point_v<T>) return "a number";
+  else if constexpr (std::is_same_v<T, std::string>)
+    return "a string (a launch file's <param> of digits needs type=\"str\")";
+  else return "of another type";
+}
+
 template <class T>
 T required_param(const ros::NodeHandle& nh, const std::string& name) {
   T v;
   if (!nh.hasParam(name)) throw std::invalid_argument("parameter " + nh.resolveName(name) + " is required");
-  if (!nh.getParam(name, v)) throw std::invalid_argument("parameter " + nh.resolveName(name) + " has the wrong type");
+  if (!nh.getParam(name, v)) throw std::invalid_argument("parameter " + nh.resolveName(name) + " must be " + param_kind<T>());
   return v;
 }
 
@@ -24,7 +36,7 @@ template <class T>
 T param_or(const ros::NodeHandle& nh, const std::string& name, const T& def) {
   if (!nh.hasParam(name)) return def;
   T v;
-  if (!nh.getParam(name, v)) throw std::invalid_argument("parameter " + nh.resolveName(name) + " has the wrong type");
+  if (!nh.getParam(name, v)) throw std::invalid_argument("parameter " + nh.resolveName(name) + " must be " + param_kind<T>());
   return v;
 }
 
