@@ -42,11 +42,13 @@ source "$ROOT/.catkin_ws/devel/setup.bash"
 
 master_online() { python3 -c 'import rosgraph, sys; sys.exit(0 if rosgraph.is_master_online() else 1)'; }
 # roslaunch ends with status 0 also when the learner refused the session (or it was stopped): the session's end is
-# its summary.json
+# a summary.json written by this run (one already there, of an earlier run, does not count)
+summary_stamp() { stat -c '%y %s %i' "$session_dir/summary.json" 2>/dev/null || echo none; }
+summary_before=$(summary_stamp)
 finished() {
   [ "$1" != 0 ] && return "$1"
-  [ -f "$session_dir/summary.json" ] && return 0
-  echo "[run_session] the session did not finish (no $session_dir/summary.json): see the learner's message above" \
+  [ -f "$session_dir/summary.json" ] && [ "$(summary_stamp)" != "$summary_before" ] && return 0
+  echo "[run_session] the session did not finish (no new $session_dir/summary.json): see the learner's message above" \
        "(a session that was stopped goes on with the same arguments and resume:=true)" >&2
   return 1
 }

@@ -50,6 +50,15 @@ class LaunchPaths(unittest.TestCase):
         self.assertEqual(s["labels"], 10)
         self.assertTrue(os.path.isfile(os.path.join(self.work, "s1", "preferences.log")))  # the server's, too
         self.assertFalse(os.path.exists(os.path.join(self.ros_home, "s1")), "a node wrote into ROS_HOME")
+        with open(os.path.join(self.work, "s1", "summary.json")) as f:
+            summary = f.read()
+        # the same command again is refused (the directory holds a session), and says so in its exit status
+        r = self.run_session("task:=robot.yaml", "session_dir:=s1", "rounds:=1", "hsbc.max_steps=20")
+        self.assertNotEqual(r.returncode, 0, r.stdout[-4000:])
+        self.assertIn("already holds a session", r.stdout)
+        self.assertIn("the session did not finish", r.stdout)
+        with open(os.path.join(self.work, "s1", "summary.json")) as f:
+            self.assertEqual(f.read(), summary)
 
         r = self.run_session("replay.launch", "dataset:=s1/preferences.log", "task:=robot.yaml", "session_dir:=r1",
                              "method:=bt")
