@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -331,7 +332,17 @@ std::string resolve_task(const std::string& name_or_path, const std::string& con
     throw std::invalid_argument("task: cannot open task file '" + name_or_path + "'" + where);
   }
   const std::string p = config_dir + "/tasks/" + name_or_path + ".yaml";
-  if (!file_exists(p)) throw std::invalid_argument("task: unknown task '" + name_or_path + "' (no " + p + ")");
+  if (!file_exists(p)) {
+    std::vector<std::string> known;  // the task files beside it
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(config_dir + "/tasks", ec))
+      if (e.path().extension() == ".yaml") known.push_back(e.path().stem().string());
+    std::sort(known.begin(), known.end());
+    std::string list;
+    for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+    throw std::invalid_argument("task: unknown task '" + name_or_path + "' (no " + p + "; known: " +
+                                (list.empty() ? "none" : list) + "; or give a task file's path)");
+  }
   return p;
 }
 

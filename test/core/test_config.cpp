@@ -168,6 +168,7 @@ TEST(Config, TaskPathsAndNames) {
     ADD_FAILURE();
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("unknown task 'robot_yml'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("known: cartpole, humanoid, reacher, walker;"), std::string::npos) << e.what();
   }
 }
 
