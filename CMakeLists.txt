@@ -91,6 +91,7 @@ add_library(hsbc_ros
   src/ros/preference_server.cpp
   src/ros/synthetic_teacher.cpp
   src/ros/learner_node.cpp
+  src/ros/launch_directory.cpp
   src/ros/planner_node.cpp
   src/ros/action_rollout_provider.cpp
   src/ros/dataset_bag.cpp

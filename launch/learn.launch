@@ -43,18 +43,18 @@
   <arg name="session_args" value="task=$(arg task) method=$(arg method) teacher=$(arg session_teacher) gamma=$(arg gamma) seed=$(arg seed) rounds=$(arg rounds) threads=$(arg threads) parallel_rollouts=$(arg parallel_rollouts) $(arg args)"/>
 
   <node pkg="hsbc_alignment" type="preference_server" name="preference_server" output="screen" launch-prefix="$(arg node_prefix)">
-    <param name="dataset" value="$(arg session_dir)/preferences.log"/>
+    <param name="dataset" value="$(arg session_dir)/preferences.log" type="str"/>
     <param name="sync" value="$(arg sync)"/>
-    <param name="bag" value="$(arg bag)"/>
-    <param name="session_status" value="$(arg session_status)"/>
+    <param name="bag" value="$(arg bag)" type="str"/>
+    <param name="session_status" value="$(arg session_status)" type="str"/>
   </node>
 
   <node if="$(eval teacher != 'none')" pkg="hsbc_alignment" type="synthetic_teacher" name="synthetic_teacher" output="screen" launch-prefix="$(arg node_prefix)">
-    <param name="teacher" value="$(arg teacher)"/>
+    <param name="teacher" value="$(arg teacher)" type="str"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="delay" value="$(arg teacher_delay)"/>
     <param name="limit" value="$(arg teacher_limit)"/>
-    <param name="session_status" value="$(arg session_status)"/>
+    <param name="session_status" value="$(arg session_status)" type="str"/>
   </node>
 
   <include if="$(eval int(planners) > 0)" file="$(find hsbc_alignment)/launch/planners.launch">
@@ -68,12 +68,12 @@
   </include>
 
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen" launch-prefix="$(arg learner_prefix)">
-    <param name="config" value="$(arg config)"/>
-    <param name="session_dir" value="$(arg session_dir)"/>
+    <param name="config" value="$(arg config)" type="str"/>
+    <param name="session_dir" value="$(arg session_dir)" type="str"/>
     <param name="ttl" value="$(arg ttl)"/>
     <param name="resume" value="$(arg resume)"/>
     <param name="resume_rounds" value="$(arg resume_rounds)"/>
     <param name="planners" value="$(arg planners)"/>
-    <param name="args" value="$(arg session_args)"/>
+    <param name="args" value="$(arg session_args)" type="str"/>
   </node>
 </launch>

@@ -54,20 +54,20 @@
   </include>
 
   <node pkg="hsbc_alignment" type="clip_renderer" name="clip_renderer" output="screen" launch-prefix="$(arg node_prefix)">
-    <param name="config" value="$(arg config)"/>
-    <param name="args" value="task=$(arg task) $(arg args)"/>
-    <param name="clip_dir" value="$(arg clip_dir)"/>
-    <param name="format" value="$(arg clip_format)"/>
+    <param name="config" value="$(arg config)" type="str"/>
+    <param name="args" value="task=$(arg task) $(arg args)" type="str"/>
+    <param name="clip_dir" value="$(arg clip_dir)" type="str"/>
+    <param name="format" value="$(arg clip_format)" type="str"/>
     <param name="width" value="$(arg clip_width)"/>
     <param name="height" value="$(arg clip_height)"/>
     <param name="fps" value="$(arg clip_fps)"/>
-    <param name="session_status" value="/learner/status"/>
+    <param name="session_status" value="/learner/status" type="str"/>
   </node>
   <!-- the oldest pending query replayed in rviz's 3D view (rviz/human.rviz): both segments as markers, side by side -->
   <node pkg="hsbc_alignment" type="query_markers" name="query_markers" output="screen" launch-prefix="$(arg node_prefix)">
-    <param name="config" value="$(arg config)"/>
-    <param name="args" value="task=$(arg task) $(arg args)"/>
+    <param name="config" value="$(arg config)" type="str"/>
+    <param name="args" value="task=$(arg task) $(arg args)" type="str"/>
     <param name="fps" value="$(arg clip_fps)"/>
-    <param name="session_status" value="/learner/status"/>
+    <param name="session_status" value="/learner/status" type="str"/>
   </node>
 </launch>

@@ -11,11 +11,11 @@
   <arg name="session_status" default=""/>  <!-- e.g. /learner/status: the planners end when it says done -->
   <arg name="node_prefix" default=""/>  <!-- e.g. .../scripts/respawn_node.py: a killed planner is started again -->
   <node if="$(eval int(count) > 0)" pkg="hsbc_alignment" type="planner" name="planner_$(arg count)" output="screen" launch-prefix="$(arg node_prefix)">
-    <param name="config" value="$(arg config)"/>
-    <param name="args" value="$(arg args)"/>
+    <param name="config" value="$(arg config)" type="str"/>
+    <param name="args" value="$(arg args)" type="str"/>
     <param name="threads" value="$(arg threads)"/>
     <param name="publish_rate" value="$(arg publish_rate)"/>
-    <param name="session_status" value="$(arg session_status)"/>
+    <param name="session_status" value="$(arg session_status)" type="str"/>
   </node>
   <include if="$(eval int(count) > 1)" file="$(find hsbc_alignment)/launch/planners.launch">
     <arg name="count" value="$(eval int(count) - 1)"/>

@@ -18,9 +18,9 @@
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
   <arg name="args" default="" doc="(optional, empty by default) more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen">
-    <param name="config" value="$(arg config)"/>
-    <param name="session_dir" value="$(arg session_dir)"/>
-    <param name="replay" value="$(arg dataset)"/>
-    <param name="args" value="task=$(arg task) method=$(arg method) gamma=$(arg gamma) seed=$(arg seed) threads=$(arg threads) $(arg args)"/>
+    <param name="config" value="$(arg config)" type="str"/>
+    <param name="session_dir" value="$(arg session_dir)" type="str"/>
+    <param name="replay" value="$(arg dataset)" type="str"/>
+    <param name="args" value="task=$(arg task) method=$(arg method) gamma=$(arg gamma) seed=$(arg seed) threads=$(arg threads) $(arg args)" type="str"/>
   </node>
 </launch>

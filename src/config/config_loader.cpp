@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <optional>
 #include <set>
 #include <stdexcept>
@@ -77,6 +78,17 @@ YAML::Node load_yaml(const std::string& path) {
   }
 }
 
+template <class T> struct is_vector : std::false_type {};
+template <class T, class A> struct is_vector<std::vector<T, A>> : std::true_type {};
+template <class T> struct is_map : std::false_type {};
+template <class K, class V, class C, class A> struct is_map<std::map<K, V, C, A>> : std::true_type {};
+template <class T> std::string plural() {
+  if constexpr (std::is_same_v<T, std::string>) return "strings";
+  else if constexpr (std::is_floating_point_v<T>) return "numbers";
+  else if constexpr (std::is_integral_v<T>) return "whole numbers";
+  else return "values";
+}
+
 // Reads the keys of a map one by one, refusing unknown ones.
 class Reader {
  public:
@@ -104,7 +116,9 @@ class Reader {
     else if constexpr (std::is_integral_v<T>) return "a whole number";
     else if constexpr (std::is_floating_point_v<T>) return "a number";
     else if constexpr (std::is_same_v<T, std::string>) return "a string";
-    else return "of another type";
+    else if constexpr (is_vector<T>::value) return "a list of " + plural<typename T::value_type>();
+    else if constexpr (is_map<T>::value) return "a mapping";
+    else return "of the key's type";
   }
   template <class T>
   void get(const std::string& key, std::optional<T>& out) {  // left unset when the key is absent or null

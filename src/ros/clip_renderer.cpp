@@ -3,6 +3,7 @@
 #include <sensor_msgs/Image.h>
 #include <sys/stat.h>
 
+#include <filesystem>
 #include <iterator>
 
 #include <hsbc_alignment/ClipList.h>
@@ -37,7 +38,9 @@ ClipRenderer::ClipRenderer(ros::NodeHandle nh, ros::NodeHandle pnh) : pnh_(pnh) 
   format_ = param_or<std::string>(pnh, "format", "gif");
   if (!hsbc::clip_format_known("clip." + format_))
     throw std::invalid_argument("parameter " + pnh.resolveName("format") + ": '" + format_ + "' (gif or mp4)");
-  dir_ = param_or<std::string>(pnh, "clip_dir", "/tmp/hsbc_clips");
+  // absolute: the clips' paths it publishes are read by programs in other directories (label_queries.py --open)
+  dir_ = std::filesystem::absolute(param_or<std::string>(pnh, "clip_dir", "/tmp/hsbc_clips")).lexically_normal().string();
+  if (dir_.size() > 1 && dir_.back() == '/') dir_.pop_back();
   hsbc::Session::make_output_dir(dir_);
   publish_images_ = param_or<bool>(pnh, "publish_images", true);
   const std::string server = param_or<std::string>(pnh, "server", "preference_server");

@@ -85,6 +85,18 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     overrides.push_back("rounds=" + std::to_string(replay_.size()));
     overrides.push_back("teacher=none");  // the answers are the dataset's
   }
+  std::vector<std::string> planner_actions;  // read before any file is touched
+  const int n_planners = param_or<int>(pnh, "planners", 0);
+  if (n_planners < 0) throw std::invalid_argument("parameter " + pnh.resolveName("planners") + " must be >= 0");
+  for (int i = 1; i <= n_planners; ++i) planner_actions.push_back("planner_" + std::to_string(i) + "/plan");
+  {
+    std::istringstream names(param_or<std::string>(pnh, "planner_names", ""));
+    std::vector<std::string> given;
+    for (std::string n; names >> n;) given.push_back(n);
+    if (!given.empty()) planner_actions = given;
+  }
+  const double planner_wait = param_or<double>(pnh, "planner_wait", 60.0);
+  if (!(planner_wait > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("planner_wait") + " must be > 0");
   cfg_ = hsbc::load_session(config, overrides, config_dir);  // names the bad key and the file
   if (resume && cfg_.output_dir.empty()) throw std::invalid_argument("parameter ~resume needs a session_dir");
   std::string settings_text;  // learner_args.txt: the session's settings, kept so that a resume continues it
@@ -97,7 +109,15 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     if (!resume && !respawned && hsbc::Session::holds_session(cfg_.output_dir))  // a replay restarts from scratch
       throw std::invalid_argument("session_dir '" + cfg_.output_dir +
                                   "' already holds a session (rounds.csv); resume it (resume:=true) or choose another directory");
-    if (resume) {
+    // a resume the user asked for needs a session there (a learner started again by respawn_node.py, killed before
+    // its session began, starts it)
+    if (resume && !respawned && !hsbc::Session::holds_session(cfg_.output_dir))
+      throw std::invalid_argument("~resume: session_dir '" + cfg_.output_dir + "' holds no session to resume (no " +
+                                  "checkpoint.bin, no rounds.csv): start it without resume:=true, or name the directory it "
+                                  "ran in");
+    // With a checkpoint, Session::resume compares the settings it holds (all but threads and the evaluation's may not
+    // change); without one (killed in the first round) the arguments are all there is to compare.
+    if (resume && !std::ifstream(hsbc::Session::checkpoint_path(cfg_.output_dir)).good()) {
       std::ifstream in(settings_path);
       std::stringstream before;
       before << in.rdbuf();
@@ -124,18 +144,6 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
     hsbc::Session::make_output_dir(cfg_.output_dir);
     std::ofstream(cfg_.output_dir + "/learner_args.txt") << settings_text;
   }
-  std::vector<std::string> planner_actions;
-  const int n_planners = param_or<int>(pnh, "planners", 0);
-  if (n_planners < 0) throw std::invalid_argument("parameter " + pnh.resolveName("planners") + " must be >= 0");
-  for (int i = 1; i <= n_planners; ++i) planner_actions.push_back("planner_" + std::to_string(i) + "/plan");
-  {
-    std::istringstream names(param_or<std::string>(pnh, "planner_names", ""));
-    std::vector<std::string> given;
-    for (std::string n; names >> n;) given.push_back(n);
-    if (!given.empty()) planner_actions = given;
-  }
-  const double planner_wait = param_or<double>(pnh, "planner_wait", 60.0);
-  if (!(planner_wait > 0)) throw std::invalid_argument("parameter " + pnh.resolveName("planner_wait") + " must be > 0");
   if (!planner_actions.empty()) {
     planners_ = std::make_shared<ActionRolloutProvider>(planner_actions, hsbc::task_fingerprint(session_->task()), planner_wait);
     session_->set_rollout_provider(planners_);

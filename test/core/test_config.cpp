@@ -184,6 +184,8 @@ TEST(Config, ErrorsNameTheOverrideAKeyCameFrom) {
            {{"members=x"}, "members: must be a whole number ('x')", "(from the override 'members=x')"},
            {{"seed=-1"}, "seed: must be a whole number >= 0 ('-1')", "(from the override 'seed=-1')"},
            {{"gamma=x"}, "gamma: must be a number or auto", "(from the override 'gamma=x')"},
+           {{"task_overrides.camera.lookat=5"}, "task.camera.lookat: must be a list of numbers ('5')",
+            "(from the override 'task_overrides.camera.lookat=5')"},
            {{"teacher=flips:11"}, "teacher: flips:E flips E labels of each batch, and a batch holds batch_size = 10 (E = 11)",
             "(from the override 'teacher=flips:11')"},
            {{"members=1"}, "members:", "(from the override 'members=1')"},

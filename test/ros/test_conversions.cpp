@@ -7,7 +7,7 @@
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/dataset_bag.hpp"
 #include "hsbc_alignment/ros/learner_node.hpp"
-#include "hsbc_alignment/ros/node_main.hpp"
+#include "hsbc_alignment/ros/launch_directory.hpp"
 
 #include <unistd.h>
 
@@ -342,48 +342,29 @@ TEST(DatasetBag, MutatedBagsAreReadOrRefusedWithAMessage) {
   EXPECT_GT(refused, 0);
 }
 
-// roslaunch runs nodes in ROS_HOME; a node there moves to the directory roslaunch was started in (PWD), so that
+// roslaunch runs nodes in ROS_HOME; a node there moves to the directory of the roslaunch that started it, so that
 // task:=robot.yaml or session_dir:=s1 mean that directory; a node started anywhere else stays where it is.
 TEST(LaunchDirectory, ANodeInRosHomeMovesToWhereRoslaunchRan) {
   namespace fs = std::filesystem;
-  const fs::path before = fs::current_path();
   const fs::path top = fs::path(::testing::TempDir()) / ("launch_dir_" + std::to_string(::getpid()));
   const fs::path ros_home = top / "ros_home", user = top / "user dir", other = top / "other";
-  for (const auto& d : {ros_home, user, other}) fs::create_directories(d);
-  const auto env = [](const char* name) { const char* v = std::getenv(name); return v ? std::string(v) : std::string(); };
-  const std::string old_pwd = env("PWD"), old_ros_home = env("ROS_HOME"), old_home = env("HOME");
-
-  ::setenv("ROS_HOME", ros_home.c_str(), 1);
-  ::setenv("PWD", user.c_str(), 1);
-  fs::current_path(ros_home);
-  EXPECT_EQ(use_launch_directory(), user.string());
-  EXPECT_TRUE(fs::equivalent(fs::current_path(), user));
-  EXPECT_EQ(use_launch_directory(), "");  // not in ROS_HOME any more: stays
-  fs::current_path(other);  // started by rosrun or a shell somewhere else
+  for (const auto& d : {ros_home, user, other, top / "home" / ".ros", user / "rel_home"}) fs::create_directories(d);
+  const std::string rh = ros_home.string(), u = user.string();
+  EXPECT_EQ(launch_directory_for(rh, rh, "", u), u);
+  EXPECT_EQ(launch_directory_for(rh, rh + "/", "", u), u) << "ROS_HOME with a trailing slash";
+  EXPECT_EQ(launch_directory_for(other.string(), rh, "", u), "") << "not in ROS_HOME (rosrun, a shell, cwd=node)";
+  EXPECT_EQ(launch_directory_for(rh, rh, "", ""), "") << "no roslaunch among the ancestors";
+  EXPECT_EQ(launch_directory_for(rh, rh, "", rh), "") << "roslaunch ran in ROS_HOME itself";
+  EXPECT_EQ(launch_directory_for(rh, rh, "", (top / "gone").string()), "");
+  EXPECT_EQ(launch_directory_for((top / "home" / ".ros").string(), "", (top / "home").string(), u), u)
+      << "ROS_HOME unset: ~/.ros";
+  EXPECT_EQ(launch_directory_for((user / "rel_home").string(), "rel_home", "", u), u)
+      << "a relative ROS_HOME is taken from roslaunch's directory";
+  // this test is not run by roslaunch: it stays where it is
+  const fs::path before = fs::current_path();
+  EXPECT_EQ(launcher_directory(), "");
   EXPECT_EQ(use_launch_directory(), "");
-  EXPECT_TRUE(fs::equivalent(fs::current_path(), other));
-  fs::current_path(ros_home);
-  ::setenv("PWD", "relative/dir", 1);  // not a usable directory: stays
-  EXPECT_EQ(use_launch_directory(), "");
-  ::setenv("PWD", (top / "gone").c_str(), 1);
-  EXPECT_EQ(use_launch_directory(), "");
-  ::unsetenv("PWD");
-  EXPECT_EQ(use_launch_directory(), "");
-  EXPECT_TRUE(fs::equivalent(fs::current_path(), ros_home));
-  ::unsetenv("ROS_HOME");  // ROS_HOME unset: ~/.ros
-  fs::create_directories(top / "home" / ".ros");
-  ::setenv("HOME", (top / "home").c_str(), 1);
-  ::setenv("PWD", user.c_str(), 1);
-  fs::current_path(top / "home" / ".ros");
-  EXPECT_EQ(use_launch_directory(), user.string());
-
-  fs::current_path(before);
-  const auto restore = [](const char* name, const std::string& v) {
-    if (v.empty()) ::unsetenv(name); else ::setenv(name, v.c_str(), 1);
-  };
-  restore("PWD", old_pwd);
-  restore("ROS_HOME", old_ros_home);
-  restore("HOME", old_home);
+  EXPECT_EQ(fs::current_path(), before);
   fs::remove_all(top);
 }
 

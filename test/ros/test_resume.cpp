@@ -132,6 +132,11 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
     EXPECT_NE(at, std::string::npos) << from;
     return at == std::string::npos ? a : a.replace(at, from.size(), to);
   };
+  // and so is a resume of a directory that holds no session (a misspelt session_dir would otherwise start over)
+  pid = start_learner(dir + "_nothing", args, true);
+  waitpid(pid, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "a resume of an empty directory must be refused";
+  EXPECT_FALSE(std::ifstream(dir + "_nothing/rounds.csv").good());
   const std::string rows_before = slurp(dir + "/rounds.csv");
   pid = start_learner(dir, with("seed=7", "seed=8"), true);
   waitpid(pid, &st, 0);
@@ -192,7 +197,9 @@ TEST(RosResume, AKilledLearnerResumesWithoutLosingOrRepeatingALabel) {
 
   // the finished session taken two rounds further (resume_rounds), with the session's own arguments; fewer rounds
   // than done are refused, touching no file
+  // (with threads=2, where learner_args.txt now says threads=1: arguments that pass, and are not written either)
   const std::string args_file = slurp(dir + "/learner_args.txt"), ck = slurp(dir + "/checkpoint.bin");
+  ASSERT_NE(args_file.find("threads=1\n"), std::string::npos) << args_file;
   pid = start_learner(dir, args, true, 5);
   waitpid(pid, &st, 0);
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) != 0) << "5 rounds after 6 done must be refused";

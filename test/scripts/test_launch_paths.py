@@ -68,6 +68,18 @@ class LaunchPaths(unittest.TestCase):
         self.assertEqual(s["labels"], 10)
         self.assertFalse(os.path.exists(os.path.join(self.ros_home, "r1")), "a node wrote into ROS_HOME")
 
+    def test_roslaunch_started_by_a_program_whose_pwd_is_stale(self):
+        # a program that starts roslaunch in another directory (subprocess cwd=) leaves PWD as it was: the nodes
+        # take the directory roslaunch runs in, not PWD
+        env = dict(os.environ, ROS_HOME=self.ros_home, PWD="/", ROS_MASTER_URI="http://localhost:11798",
+                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        r = subprocess.run(["roslaunch", "hsbc_alignment", "learn.launch", "task:=robot.yaml", "session_dir:=s3",
+                            "rounds:=1", "args:=hsbc.max_steps=20"], cwd=self.work, env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600)
+        self.assertEqual(r.returncode, 0, r.stdout[-4000:])
+        self.assertEqual(self.summary("s3")["labels"], 10)
+        self.assertIn("relative paths are taken from %s" % self.work, r.stdout)
+
     def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
         r = self.run_session("task:=robot.yaml", "session_dir:=s2", "ttl:=soon")
         self.assertNotEqual(r.returncode, 0, r.stdout[-4000:])

@@ -108,9 +108,10 @@ class LearnerNode {
   std::unique_ptr<hsbc::RewardEnsemble> ensemble_snapshot_;
 };
 
-/// The lines of a session's learner_args.txt (its config file and overrides, one a line) that a resume must give
-/// again: all but `threads=`, `output_dir=` (the directory, however it is named) and the evaluation's settings
-/// (hsbc::is_evaluation_setting; as task_overrides.KEY), which a resume may change, as hsbc_session's may.
+/// The lines of a session's learner_args.txt (its config file and overrides, one a line) that a resume without a
+/// checkpoint (the session was killed in its first round) must give again: all but `threads=`, `output_dir=` (the
+/// directory, however it is named) and the evaluation's settings (hsbc::is_evaluation_setting; as
+/// task_overrides.KEY), which a resume may change. With a checkpoint, Session::resume compares the settings.
 std::string resume_relevant_args(const std::string& learner_args);
 
 }  // namespace hsbc_ros

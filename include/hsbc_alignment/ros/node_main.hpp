@@ -5,38 +5,16 @@
 // "done" or "failed", so that a launched session ends by itself when the learner does: exit status 0, every node
 // "finished cleanly", no "REQUIRED process has died". Without it (the default) the node runs until it is stopped.
 #include <ros/ros.h>
-#include <unistd.h>
 
-#include <cstdlib>
 #include <exception>
-#include <filesystem>
 #include <string>
-#include <system_error>
 
 #include <hsbc_alignment/LearningStatus.h>
 
+#include "hsbc_alignment/ros/launch_directory.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
 
 namespace hsbc_ros {
-
-/// roslaunch starts its nodes in ROS_HOME (~/.ros), so a path given relative in a launch argument (task:=robot.yaml,
-/// session_dir:=s1, dataset:=s1/preferences.log) would be taken from there. The user meant the directory they ran
-/// roslaunch in, which the node's environment still names (PWD): a node that finds itself in ROS_HOME moves there.
-/// Started by rosrun or from a shell (its directory already the shell's), it stays where it is. Returns the directory
-/// it moved to, or "" when it stayed.
-inline std::string use_launch_directory() {
-  namespace fs = std::filesystem;
-  const char* pwd = std::getenv("PWD");
-  const char* ros_home = std::getenv("ROS_HOME");
-  const char* home = std::getenv("HOME");
-  if (!pwd || *pwd != '/') return "";
-  const fs::path roslaunch_dir = ros_home && *ros_home ? fs::path(ros_home) : home ? fs::path(home) / ".ros" : fs::path();
-  std::error_code ec;
-  const fs::path here = fs::current_path(ec);
-  if (ec || roslaunch_dir.empty() || !fs::equivalent(here, roslaunch_dir, ec) || ec) return "";
-  if (!fs::is_directory(pwd, ec) || fs::equivalent(here, pwd, ec) || ::chdir(pwd) != 0) return "";
-  return pwd;
-}
 
 /// Shuts the node down when the session it serves ends (see above); a no-op subscriber when the topic is empty.
 inline ros::Subscriber end_with_session(ros::NodeHandle& nh, const ros::NodeHandle& pnh, const std::string& node) {

@@ -21,7 +21,7 @@ std::string param_kind() {
   else if constexpr (std::is_floating_point_v<T>) return "a number";
   else if constexpr (std::is_same_v<T, std::string>)
     return "a string (a launch file's <param> of digits needs type=\"str\")";
-  else return "of another type";
+  else return "of the parameter's type (a list or a mapping)";
 }
 
 template <class T>
