@@ -73,11 +73,12 @@ class LaunchPaths(unittest.TestCase):
         # take the directory roslaunch runs in, not PWD
         env = dict(os.environ, ROS_HOME=self.ros_home, PWD="/", ROS_MASTER_URI="http://localhost:11798",
                    PATH="/usr/bin:" + os.environ.get("PATH", ""))
-        r = subprocess.run(["roslaunch", "hsbc_alignment", "learn.launch", "task:=robot.yaml", "session_dir:=s3",
+        # (and a session_dir of digits, which roslaunch would pass as a number but for the launch file's type="str")
+        r = subprocess.run(["roslaunch", "hsbc_alignment", "learn.launch", "task:=robot.yaml", "session_dir:=3",
                             "rounds:=1", "args:=hsbc.max_steps=20"], cwd=self.work, env=env,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600)
         self.assertEqual(r.returncode, 0, r.stdout[-4000:])
-        self.assertEqual(self.summary("s3")["labels"], 10)
+        self.assertEqual(self.summary("3")["labels"], 10)
         self.assertIn("relative paths are taken from %s" % self.work, r.stdout)
 
     def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
