@@ -78,17 +78,6 @@ YAML::Node load_yaml(const std::string& path) {
   }
 }
 
-template <class T> struct is_vector : std::false_type {};
-template <class T, class A> struct is_vector<std::vector<T, A>> : std::true_type {};
-template <class T> struct is_map : std::false_type {};
-template <class K, class V, class C, class A> struct is_map<std::map<K, V, C, A>> : std::true_type {};
-template <class T> std::string plural() {
-  if constexpr (std::is_same_v<T, std::string>) return "strings";
-  else if constexpr (std::is_floating_point_v<T>) return "numbers";
-  else if constexpr (std::is_integral_v<T>) return "whole numbers";
-  else return "values";
-}
-
 // Reads the keys of a map one by one, refusing unknown ones.
 class Reader {
  public:
@@ -106,19 +95,8 @@ class Reader {
     try {
       out = v.as<T>();
     } catch (const YAML::Exception&) {
-      bad(file_, full(key), "must be " + (what.empty() ? expected<T>() : what) + " ('" + YAML::Dump(v) + "')");
+      bad(file_, full(key), "must be " + (what.empty() ? value_kind<T>() : what) + " ('" + YAML::Dump(v) + "')");
     }
-  }
-  template <class T>
-  static std::string expected() {
-    if constexpr (std::is_same_v<T, bool>) return "true or false";
-    else if constexpr (std::is_integral_v<T> && std::is_unsigned_v<T>) return "a whole number >= 0";
-    else if constexpr (std::is_integral_v<T>) return "a whole number";
-    else if constexpr (std::is_floating_point_v<T>) return "a number";
-    else if constexpr (std::is_same_v<T, std::string>) return "a string";
-    else if constexpr (is_vector<T>::value) return "a list of " + plural<typename T::value_type>();
-    else if constexpr (is_map<T>::value) return "a mapping";
-    else return "of the key's type";
   }
   template <class T>
   void get(const std::string& key, std::optional<T>& out) {  // left unset when the key is absent or null
@@ -330,10 +308,8 @@ RewardExpressionSpec load_declared_reward(const std::string& path, const std::st
 }
 
 std::string resolve_task(const std::string& name_or_path, const std::string& config_dir) {
-  const auto ends_with = [&](const std::string& tail) {
-    return name_or_path.size() >= tail.size() && name_or_path.compare(name_or_path.size() - tail.size(), tail.size(), tail) == 0;
-  };
-  if (name_or_path.find('/') != std::string::npos || ends_with(".yaml") || ends_with(".yml")) {
+  const std::string ext = std::filesystem::path(name_or_path).extension().string();
+  if (name_or_path.find('/') != std::string::npos || ext == ".yaml" || ext == ".yml") {
     if (file_exists(name_or_path)) return name_or_path;
     std::error_code ec;
     if (std::filesystem::is_directory(name_or_path, ec))

@@ -140,36 +140,24 @@ TEST(Config, TaskPathsAndNames) {
   const std::string yml = write_tmp("t_task.yml", "x: 1\n");
   EXPECT_EQ(resolve_task(yml, kConfig), yml);
   EXPECT_EQ(resolve_task("cartpole", kConfig), kConfig + "/tasks/cartpole.yaml");
-  const std::string cwd = std::filesystem::current_path().string();
-  for (const std::string rel : {"no_such_robot.yml", "no_such_robot.yaml", "no_such_dir/robot"}) {
+  const auto refused = [&](const std::string& task) {  // resolve_task's message; "" (and a failure) if it resolved
     try {
-      resolve_task(rel, kConfig);
-      ADD_FAILURE() << rel << " resolved";
+      resolve_task(task, kConfig);
     } catch (const std::invalid_argument& e) {
-      const std::string msg = e.what();
-      EXPECT_NE(msg.find("cannot open task file '" + rel + "' (a relative path, taken from the working directory " +
-                         cwd + ")"), std::string::npos) << msg;
+      return std::string(e.what());
     }
-  }
-  try {
-    resolve_task(::testing::TempDir(), kConfig);
-    ADD_FAILURE();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("is a directory, not a task file"), std::string::npos) << e.what();
-  }
-  try {
-    resolve_task("/no/such/robot.yaml", kConfig);
-    ADD_FAILURE();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_EQ(std::string(e.what()), "task: cannot open task file '/no/such/robot.yaml'");
-  }
-  try {
-    resolve_task("robot_yml", kConfig);
-    ADD_FAILURE();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("unknown task 'robot_yml'"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("known: cartpole, humanoid, reacher, walker;"), std::string::npos) << e.what();
-  }
+    ADD_FAILURE() << task << " resolved";
+    return std::string();
+  };
+  const std::string cwd = std::filesystem::current_path().string();
+  for (const std::string rel : {"no_such_robot.yml", "no_such_robot.yaml", "no_such_dir/robot"})
+    EXPECT_NE(refused(rel).find("cannot open task file '" + rel + "' (a relative path, taken from the working directory " +
+                                cwd + ")"), std::string::npos) << refused(rel);
+  EXPECT_NE(refused(::testing::TempDir()).find("is a directory, not a task file"), std::string::npos);
+  EXPECT_EQ(refused("/no/such/robot.yaml"), "task: cannot open task file '/no/such/robot.yaml'");
+  const std::string unknown = refused("robot_yml");
+  EXPECT_NE(unknown.find("unknown task 'robot_yml'"), std::string::npos) << unknown;
+  EXPECT_NE(unknown.find("known: cartpole, humanoid, reacher, walker;"), std::string::npos) << unknown;
 }
 
 // A key given on the command line is named as such, not blamed on the file it was laid over.

@@ -6,7 +6,6 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "hsbc_alignment/config/config_loader.hpp"
@@ -16,12 +15,8 @@ namespace hsbc_ros {
 /// What a parameter of type T must be, for the message when it is not.
 template <class T>
 std::string param_kind() {
-  if constexpr (std::is_same_v<T, bool>) return "true or false";
-  else if constexpr (std::is_integral_v<T>) return "an integer";
-  else if constexpr (std::is_floating_point_v<T>) return "a number";
-  else if constexpr (std::is_same_v<T, std::string>)
-    return "a string (a launch file's <param> of digits needs type=\"str\")";
-  else return "of the parameter's type (a list or a mapping)";
+  if constexpr (std::is_same_v<T, std::string>) return "a string (a launch file's <param> of digits needs type=\"str\")";
+  else return hsbc::value_kind<T>();
 }
 
 template <class T>
