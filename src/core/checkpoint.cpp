@@ -444,9 +444,13 @@ void Session::restore(const SessionCheckpoint& c) {
   oracle_ = c.oracle;
 }
 
-bool Session::holds_session(const std::string& dir) {
+bool Session::has_checkpoint(const std::string& dir) {
   struct stat st;
-  if (::stat(checkpoint_path(dir).c_str(), &st) == 0) return true;
+  return ::stat(checkpoint_path(dir).c_str(), &st) == 0;
+}
+
+bool Session::holds_session(const std::string& dir) {
+  if (has_checkpoint(dir)) return true;
   std::ifstream csv(dir + "/rounds.csv");  // written when a session starts
   return csv && csv.peek() != std::ifstream::traits_type::eof();
 }
@@ -455,8 +459,7 @@ std::unique_ptr<Session> Session::resume(const SessionConfig& cfg, std::string* 
   if (cfg.output_dir.empty()) throw std::invalid_argument("resume: needs an output_dir (the session's directory)");
   if (rounds < 0) throw std::invalid_argument("resume_rounds: must be >= 0 (0: the session's own rounds)");
   const std::string path = checkpoint_path(cfg.output_dir);
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0) {
+  if (!has_checkpoint(cfg.output_dir)) {
     if (note) *note = "no checkpoint in '" + cfg.output_dir + "': starting from the first round";
     SessionConfig fresh = cfg;
     if (rounds > 0) fresh.rounds = rounds;

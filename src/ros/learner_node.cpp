@@ -117,7 +117,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
                                   "ran in");
     // With a checkpoint, Session::resume compares the settings it holds (all but threads and the evaluation's may not
     // change); without one (killed in the first round) the arguments are all there is to compare.
-    if (resume && !std::ifstream(hsbc::Session::checkpoint_path(cfg_.output_dir)).good()) {
+    if (resume && !hsbc::Session::has_checkpoint(cfg_.output_dir)) {
       std::ifstream in(settings_path);
       std::stringstream before;
       before << in.rdbuf();

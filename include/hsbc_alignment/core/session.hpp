@@ -180,6 +180,8 @@ class Session {
   /// Whether dir holds a session (a checkpoint, or a rounds.csv): a fresh one there is refused.
   static bool holds_session(const std::string& dir);
   static std::string checkpoint_path(const std::string& dir) { return dir + "/checkpoint.bin"; }
+  /// Whether dir holds a checkpoint (a session that has completed a round).
+  static bool has_checkpoint(const std::string& dir);
   /// The state between two rounds, as a checkpoint holds it (throws std::logic_error while a round is open).
   SessionCheckpoint checkpoint() const;
 
