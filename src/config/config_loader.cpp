@@ -6,12 +6,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <optional>
 #include <set>
 #include <stdexcept>
 #include <system_error>
-#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -315,10 +313,8 @@ std::string resolve_task(const std::string& name_or_path, const std::string& con
     if (std::filesystem::is_directory(name_or_path, ec))
       throw std::invalid_argument("task: '" + name_or_path + "' is a directory, not a task file");
     std::string where;
-    if (name_or_path.front() != '/') {
-      std::error_code ec;
+    if (name_or_path.front() != '/')
       where = " (a relative path, taken from the working directory " + std::filesystem::current_path(ec).string() + ")";
-    }
     throw std::invalid_argument("task: cannot open task file '" + name_or_path + "'" + where);
   }
   const std::string p = config_dir + "/tasks/" + name_or_path + ".yaml";
