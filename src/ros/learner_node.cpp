@@ -347,7 +347,7 @@ int LearnerNode::run() {
              cfg_.method.c_str(), cfg_.task.name.c_str());
     try {
       for (const auto& kv : replay_) {
-        if (!ros::ok()) return 0;
+        if (!ros::ok()) return interrupted();
         set_state("replaying", "recorded round " + std::to_string(kv.first));
         const hsbc::RoundRecord r = session_->replay_round(kv.second);
         publish_round(r);
@@ -442,14 +442,28 @@ int LearnerNode::run() {
                r.t_round, r.eta_seconds);
       set_state("asking");
     }
-    if (!ros::ok()) return 0;
+    if (!ros::ok()) return interrupted();
     return finish();
   } catch (const std::exception& e) {
-    if (!ros::ok()) return 0;  // interrupted (planning stops with an exception when ROS shuts down)
+    if (!ros::ok()) return interrupted();  // planning stops with an exception when ROS shuts down
     set_state("failed", e.what());
     ROS_ERROR("learner: %s", e.what());
     return 1;
   }
+}
+
+int LearnerNode::interrupted() {
+  const int done = session_->rounds_done();
+  if (done >= cfg_.rounds) return 0;
+  std::string next;
+  if (!replay_path_.empty())
+    next = "; a replay starts anew, in another session_dir";
+  else if (!cfg_.output_dir.empty())
+    next = "; resume:=true session_dir:=" + cfg_.output_dir + " goes on from there, with the answers already given";
+  // on stderr: rosconsole prints nothing once ROS has shut down
+  std::fprintf(stderr, "[ WARN] learner: stopped by ROS before the %s ended (%d of %d rounds done)%s\n",
+               replay_path_.empty() ? "session" : "replay", done, cfg_.rounds, next.c_str());
+  return 0;
 }
 
 int LearnerNode::finish() {

@@ -2,16 +2,20 @@
 """Relative paths in launch arguments mean the directory roslaunch was started in, not ROS_HOME, where roslaunch
 starts its nodes: a user's own task file next to them (task:=robot.yaml), session_dir:=s1, and replay.launch's
 dataset:=s1/preferences.log. Runs run_session.sh (its own master, on a private port) in a fresh directory: a short
-reacher session, then a replay of its dataset; and a launch argument of the wrong type is refused, naming what it
-must be. Needs the build (HSBC_NO_SETUP=1); about a minute.
+reacher session, then a replay of its dataset; a launch argument of the wrong type is refused, naming what it
+must be; and a session stopped by Ctrl-C says how to go on, and that command finishes it. Needs the build
+(HSBC_NO_SETUP=1); about two minutes.
 
     /usr/bin/python3 test/scripts/test_launch_paths.py     (or through nosetests)
 """
 import json
 import os
+import re
 import shutil
+import signal
 import subprocess
 import tempfile
+import time
 import unittest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -80,6 +84,36 @@ class LaunchPaths(unittest.TestCase):
         self.assertEqual(r.returncode, 0, r.stdout[-4000:])
         self.assertEqual(self.summary("3")["labels"], 10)
         self.assertIn("relative paths are taken from %s" % self.work, r.stdout)
+
+    def test_ctrl_c_mid_session_says_how_to_go_on_and_the_resume_finishes_it(self):
+        env = dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:11799",
+                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        p = subprocess.Popen(["roslaunch", "hsbc_alignment", "learn.launch", "task:=robot.yaml", "session_dir:=s4",
+                              "rounds:=3", "teacher_delay:=0.3", "args:=hsbc.max_steps=20"], cwd=self.work, env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        rounds = os.path.join(self.work, "s4", "rounds.csv")
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and p.poll() is None:  # Ctrl-C once the first round is done
+            if os.path.isfile(rounds):
+                with open(rounds) as f:
+                    if f.read().count("\n") >= 2:
+                        break
+            time.sleep(0.2)
+        self.assertIsNone(p.poll(), "the session ended before it could be stopped")
+        os.killpg(p.pid, signal.SIGINT)
+        out = p.communicate(timeout=120)[0]
+        m = re.search(r"stopped by ROS before the session ended \(([12]) of 3 rounds done\); resume:=true "
+                      r"session_dir:=(\S+) goes on from there", out)
+        self.assertIsNotNone(m, out[-4000:])
+        self.assertEqual(os.path.realpath(os.path.join(self.work, m.group(2))),  # as given: from where it ran
+                         os.path.realpath(os.path.join(self.work, "s4")))
+        self.assertFalse(os.path.exists(os.path.join(self.work, "s4", "summary.json")))
+        # the command it names finishes the session
+        r = self.run_session("task:=robot.yaml", "session_dir:=s4", "rounds:=3", "teacher_delay:=0.3", "resume:=true",
+                             "hsbc.max_steps=20")
+        self.assertEqual(r.returncode, 0, r.stdout[-4000:])
+        self.assertEqual(self.summary("s4")["labels"], 30)
+        self.assertNotIn("stopped by ROS", r.stdout)
 
     def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
         r = self.run_session("task:=robot.yaml", "session_dir:=s2", "ttl:=soon")

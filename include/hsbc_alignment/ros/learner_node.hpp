@@ -76,6 +76,7 @@ class LearnerNode {
   void resync_answers();  // the server's record of the outstanding queries' answers, queued as events
   void collect_answers();
   int finish();  // final evaluation and summary; the exit code
+  int interrupted();  // ROS shut down (Ctrl-C, rosnode kill, a node of the same name) mid-session: says how to go on
   void set_state(const std::string& state, const std::string& message = "");
   void publish_round(const hsbc::RoundRecord& r);
   bool write_ensemble(std::string* msg);
