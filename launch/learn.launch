@@ -55,6 +55,9 @@
     <param name="delay" value="$(arg teacher_delay)"/>
     <param name="limit" value="$(arg teacher_limit)"/>
     <param name="session_status" value="$(arg session_status)" type="str"/>
+    <!-- its answer stream, so that a session resumed after the whole launch stopped gets the answers it would have -->
+    <param name="state_file" value="$(arg session_dir)/teacher.state" type="str"/>
+    <param name="resume" value="$(arg resume)"/>
   </node>
 
   <include if="$(eval int(planners) > 0)" file="$(find hsbc_alignment)/launch/planners.launch">

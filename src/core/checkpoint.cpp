@@ -328,10 +328,12 @@ SessionCheckpoint decode_checkpoint(const char* f, size_t size) {
   return c;
 }
 
-void write_checkpoint_file(const std::string& path, const std::string& bytes) {
+namespace {
+// write_file_atomically; keep_previous (unless empty) names a hard link to the file replaced
+void replace_file(const std::string& path, const std::string& bytes, const std::string& keep_previous) {
   const std::string tmp = path + ".tmp";
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error("checkpoint: cannot create '" + tmp + "': " + std::strerror(errno));
+  if (fd < 0) throw std::runtime_error("cannot create '" + tmp + "': " + std::strerror(errno));
   size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
@@ -339,21 +341,32 @@ void write_checkpoint_file(const std::string& path, const std::string& bytes) {
     if (n <= 0) {
       const std::string why = std::strerror(errno);
       ::close(fd);
-      throw std::runtime_error("checkpoint: cannot write '" + tmp + "': " + why);
+      throw std::runtime_error("cannot write '" + tmp + "': " + why);
     }
     done += static_cast<size_t>(n);
   }
   if (::fsync(fd) != 0 || ::close(fd) != 0)
-    throw std::runtime_error("checkpoint: cannot sync '" + tmp + "': " + std::strerror(errno));
-  // the one replaced stays as .prev.bin: a hard link, so that path is never missing
-  const std::string stem = path.size() > 4 && path.compare(path.size() - 4, 4, ".bin") == 0 ? path.substr(0, path.size() - 4) : path;
-  const std::string prev = stem + ".prev.bin";
-  ::unlink(prev.c_str());
-  (void)::link(path.c_str(), prev.c_str());  // none yet, or a file system without hard links: no previous one
+    throw std::runtime_error("cannot sync '" + tmp + "': " + std::strerror(errno));
+  if (!keep_previous.empty()) {  // the one replaced: a hard link, so that path is never missing
+    ::unlink(keep_previous.c_str());
+    (void)::link(path.c_str(), keep_previous.c_str());  // none yet, or a file system without hard links: none kept
+  }
   if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw std::runtime_error("checkpoint: cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
+    throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
   const size_t slash = path.find_last_of('/');
   fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+}
+}  // namespace
+
+void write_file_atomically(const std::string& path, const std::string& bytes) { replace_file(path, bytes, ""); }
+
+void write_checkpoint_file(const std::string& path, const std::string& bytes) {
+  const std::string stem = path.size() > 4 && path.compare(path.size() - 4, 4, ".bin") == 0 ? path.substr(0, path.size() - 4) : path;
+  try {
+    replace_file(path, bytes, stem + ".prev.bin");
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(std::string("checkpoint: ") + e.what());
+  }
 }
 
 SessionCheckpoint read_checkpoint_file(const std::string& path) {

@@ -4,8 +4,11 @@
 #include <hsbc_alignment/LearningStatus.h>
 
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <sstream>
 
+#include "hsbc_alignment/core/checkpoint.hpp"
 #include "hsbc_alignment/core/session.hpp"
 #include "hsbc_alignment/ros/conversions.hpp"
 #include "hsbc_alignment/ros/param_loader.hpp"
@@ -27,32 +30,28 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument("parameter " + pnh.resolveName("teacher") + ": " + e.what());
   }
+  state_file_ = param_or<std::string>(pnh, "state_file", "");
+  const bool resume = param_or<bool>(pnh, "resume", false);
   const char* respawn = std::getenv("HSBC_RESPAWN");
   std::string state;
   if (respawn != nullptr && *respawn != '\0' && pnh.getParam("state", state)) {
-    std::istringstream in(state);
-    std::string line, word;
-    std::getline(in, line);
-    try {
-      teacher_->restore_state(line);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument("parameter " + pnh.resolveName("state") + ": " + e.what());
-    }
-    in >> word >> taken_;
-    if (word != "taken" || taken_ < 0) throw std::invalid_argument("parameter " + pnh.resolveName("state") + ": no 'taken N'");
-    in >> word;
-    for (long long id; in >> id;) {
-      int code = -1;
-      hsbc::Answer a;
-      in >> code;
-      if (!in || code < 0 || !from_answer_code(static_cast<uint8_t>(code), a))
-        throw std::invalid_argument("parameter " + pnh.resolveName("state") + ": bad answer of query " + std::to_string(id));
-      restored_[id] = a;
-    }
+    restore(state, "parameter " + pnh.resolveName("state"));
     ROS_WARN("synthetic_teacher: started again after it was killed (restart %s): answer stream restored (%d answers "
              "given, %zu of the interrupted batch kept)", respawn, taken_, restored_.size());
   } else {
     pnh.deleteParam("state");  // a stale state of an earlier launch on the same master
+    if (resume && !state_file_.empty()) {
+      std::ifstream in(state_file_);
+      if (in) {
+        const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        restore(text, "'" + state_file_ + "' (parameter " + pnh.resolveName("state_file") + ")");
+        ROS_INFO("synthetic_teacher: resuming: answer stream restored from %s (%d answers given, %zu of the last "
+                 "batch kept)", state_file_.c_str(), taken_, restored_.size());
+      } else {
+        ROS_INFO("synthetic_teacher: resuming, but no %s: the answer stream starts from the beginning",
+                 state_file_.c_str());
+      }
+    }
   }
   answer_client_ = nh.serviceClient<hsbc_alignment::AnswerQuery>(server + "/answer", /*persistent=*/true);
   const std::string status = param_or<std::string>(pnh, "session_status", "");
@@ -85,11 +84,42 @@ void SyntheticTeacher::on_pending(const hsbc_alignment::PendingQueries::ConstPtr
   }
 }
 
+void SyntheticTeacher::restore(const std::string& state, const std::string& source) {
+  std::istringstream in(state);
+  std::string line, word;
+  std::getline(in, line);
+  try {
+    teacher_->restore_state(line);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(source + ": " + e.what());
+  }
+  in >> word >> taken_;
+  if (word != "taken" || taken_ < 0) throw std::invalid_argument(source + ": no 'taken N'");
+  in >> word;
+  if (word != "answers") throw std::invalid_argument(source + ": no 'answers' line");
+  for (long long id; in >> id;) {
+    int code = -1;
+    hsbc::Answer a;
+    in >> code;
+    if (!in || code < 0 || !from_answer_code(static_cast<uint8_t>(code), a))
+      throw std::invalid_argument(source + ": bad answer of query " + std::to_string(id));
+    restored_[id] = a;
+  }
+  if (!in.eof()) throw std::invalid_argument(source + ": malformed answers line");
+}
+
 void SyntheticTeacher::save_state(const std::vector<std::pair<int64_t, hsbc::Answer>>& batch) {
   std::ostringstream os;
   os << teacher_->save_state() << "\ntaken " << taken_ << "\nanswers";
   for (const auto& kv : batch) os << ' ' << kv.first << ' ' << static_cast<int>(to_answer_code(kv.second));
   pnh_.setParam("state", os.str());
+  if (state_file_.empty()) return;
+  os << '\n';
+  try {
+    hsbc::write_file_atomically(state_file_, os.str());
+  } catch (const std::runtime_error& e) {  // the session goes on; only a resume after a full stop would differ
+    ROS_WARN_THROTTLE(60, "synthetic_teacher: %s: a resumed session will not continue this answer stream", e.what());
+  }
 }
 
 void SyntheticTeacher::on_timer(const ros::TimerEvent&) {

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -512,4 +513,24 @@ TEST(Checkpoint, HsbcSessionResumesAndRefuses) {
   EXPECT_EQ(out.find("round   4/"), std::string::npos) << "a done round run again: " << out;
   EXPECT_NE(slurp(dir + "/ended_round4/summary.json").find("\"rounds\": 4,"), std::string::npos) << "the earlier end's";
   EXPECT_NE(slurp(dir + "/summary.json").find("\"rounds\": 5,"), std::string::npos);
+}
+
+// The teacher node's state file is written this way: the whole new file or the old one, no temporary left, nothing
+// else beside it; a directory that is not there is named.
+TEST(Checkpoint, AFileWrittenAtomicallyReplacesTheOldOneWhole) {
+  const std::string dir = tmpdir("atomic");
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/teacher.state";
+  write_file_atomically(path, "first\n");
+  EXPECT_EQ(slurp(path), "first\n");
+  write_file_atomically(path, "second, longer\n");
+  EXPECT_EQ(slurp(path), "second, longer\n");
+  EXPECT_FALSE(std::ifstream(path + ".tmp").good());
+  EXPECT_FALSE(std::ifstream(dir + "/teacher.state.prev.bin").good());
+  try {
+    write_file_atomically(dir + "/missing/teacher.state", "x");
+    FAIL() << "no error for a missing directory";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir + "/missing/teacher.state.tmp"), std::string::npos) << e.what();
+  }
 }

@@ -3,7 +3,8 @@
 starts its nodes: a user's own task file next to them (task:=robot.yaml), session_dir:=s1, and replay.launch's
 dataset:=s1/preferences.log. Runs run_session.sh (its own master, on a private port) in a fresh directory: a short
 reacher session, then a replay of its dataset; a launch argument of the wrong type is refused, naming what it
-must be; and a session stopped by Ctrl-C says how to go on, and that command finishes it. Needs the build
+must be; and a session stopped by Ctrl-C says how to go on, and that command finishes it as if it had never
+stopped. Needs the build
 (HSBC_NO_SETUP=1); about two minutes.
 
     /usr/bin/python3 test/scripts/test_launch_paths.py     (or through nosetests)
@@ -114,6 +115,14 @@ class LaunchPaths(unittest.TestCase):
         self.assertEqual(r.returncode, 0, r.stdout[-4000:])
         self.assertEqual(self.summary("s4")["labels"], 30)
         self.assertNotIn("stopped by ROS", r.stdout)
+        self.assertIn("answer stream restored from s4/teacher.state", r.stdout)
+        # with the labels and the ensemble of an uninterrupted session: the new teacher went on with the old one's
+        # answer stream (restarted from its beginning, it would flip other labels)
+        r = self.run_session("task:=robot.yaml", "session_dir:=s5", "rounds:=3", "hsbc.max_steps=20")
+        self.assertEqual(r.returncode, 0, r.stdout[-4000:])
+        for name in ("labels.csv", "ensemble.txt"):
+            with open(os.path.join(self.work, "s4", name)) as a, open(os.path.join(self.work, "s5", name)) as b:
+                self.assertEqual(a.read(), b.read(), name)
 
     def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
         r = self.run_session("task:=robot.yaml", "session_dir:=s2", "ttl:=soon")

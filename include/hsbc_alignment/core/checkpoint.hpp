@@ -82,7 +82,10 @@ std::string check_compatible(const SessionCheckpoint& c, const Settings& now, co
 std::string encode_checkpoint(const SessionCheckpoint& c);
 /// Throws CheckpointError for anything but a complete, intact checkpoint of this format version.
 SessionCheckpoint decode_checkpoint(const char* bytes, size_t size);
-/// tmp, fsync, rename (the previous file kept as <path minus .bin>.prev.bin); std::runtime_error on failure.
+/// Writes bytes to path so that a crash leaves the old file or the new one, never a part: path.tmp, fsync, rename,
+/// fsync of the directory. std::runtime_error naming the file on failure.
+void write_file_atomically(const std::string& path, const std::string& bytes);
+/// write_file_atomically, the previous file kept as <path minus .bin>.prev.bin.
 void write_checkpoint_file(const std::string& path, const std::string& bytes);
 /// decode_checkpoint of the file; the CheckpointError names the path. The file is never changed.
 SessionCheckpoint read_checkpoint_file(const std::string& path);

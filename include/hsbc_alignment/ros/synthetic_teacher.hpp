@@ -11,10 +11,12 @@
 //               ~session_status (the learner's status topic, e.g. /learner/status: no answer is given before the
 //               learner has accepted the session there, so a learner that refuses, e.g. a resume with other
 //               settings, leaves a dataset's pending queries unanswered; default "": answer at once)
-// The teacher keeps its answer stream's state in the parameter ~state (the generator, the returns seen, the answers
-// of the batch it is giving) before it sends a batch's answers. Started again after a kill (HSBC_RESPAWN set, see
-// scripts/respawn_node.py), it takes the state back and sends the rest of that batch's answers as they were, so the
-// session's labels are those of an uninterrupted one; started otherwise, it clears a stale ~state.
+// The teacher keeps its answer stream's state (the generator, the returns seen, the answers of the batch it is
+// giving) in the parameter ~state, and in the file ~state_file if set (learn.launch: <session_dir>/teacher.state),
+// before it sends a batch's answers. Started again after a kill (HSBC_RESPAWN set, see scripts/respawn_node.py), it
+// takes the state back from ~state; started with ~resume true (a session resumed after the whole launch stopped),
+// from ~state_file. Either way it sends the rest of that batch's answers as they were and continues the stream, so
+// the session's labels are those of an uninterrupted one. Started otherwise, it clears a stale ~state.
 #include <ros/ros.h>
 
 #include <atomic>
@@ -38,6 +40,7 @@ class SyntheticTeacher {
   void on_pending(const hsbc_alignment::PendingQueries::ConstPtr& m);
   void on_timer(const ros::TimerEvent&);
   void save_state(const std::vector<std::pair<int64_t, hsbc::Answer>>& batch);
+  void restore(const std::string& state, const std::string& source);  // save_state's text; source names it in errors
 
   std::unique_ptr<hsbc::Teacher> teacher_;
   std::string answerer_;
@@ -53,6 +56,7 @@ class SyntheticTeacher {
   std::deque<std::pair<int64_t, hsbc::Answer>> retry_;          // answers the server could not be reached for
   std::map<int64_t, hsbc::Answer> restored_;                   // a restarted teacher: the interrupted batch's answers
   ros::NodeHandle pnh_;
+  std::string state_file_;
   long answered_ = 0;
   int limit_ = 0, taken_ = 0;
   bool said_limit_ = false;
