@@ -73,6 +73,16 @@ class LaunchPaths(unittest.TestCase):
         self.assertEqual(s["labels"], 10)
         self.assertFalse(os.path.exists(os.path.join(self.ros_home, "r1")), "a node wrote into ROS_HOME")
 
+        # roslaunch itself, which starts its own master: the launch ends with the replay
+        env = dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:11796",
+                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        r = subprocess.run(["roslaunch", "hsbc_alignment", "replay.launch", "dataset:=s1/preferences.log",
+                            "task:=robot.yaml", "session_dir:=r2"], cwd=self.work, env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300)
+        self.assertEqual(r.returncode, 0, r.stdout[-4000:])
+        self.assertEqual(self.summary("r2")["labels"], 10)
+        self.assertIn("learner has ended: stopping the launch", r.stdout)
+
     def test_roslaunch_started_by_a_program_whose_pwd_is_stale(self):
         # a program that starts roslaunch in another directory (subprocess cwd=) leaves PWD as it was: the nodes
         # take the directory roslaunch runs in, not PWD
