@@ -17,8 +17,8 @@
   <arg name="session_dir" default="/tmp/hsbc_replay" doc="the replay's own directory (a relative path: from where roslaunch runs)"/>
   <arg name="config" default="$(find hsbc_alignment)/config/session.yaml" doc="the session file (config/session.yaml)"/>
   <arg name="args" default="" doc="(optional, empty by default) more session overrides, &quot;key=value key=value&quot; (hsbc_session's syntax)"/>
-  <!-- the launch ends with the replay, also when roslaunch started its own master (a replay is not restarted:
-       its directory then holds a session) -->
+  <!-- the launch ends with the replay, also when roslaunch started its own master (a replay is not restarted: it
+       would start over on its own files) -->
   <node pkg="hsbc_alignment" type="learner" name="learner" output="screen"
         launch-prefix="$(find hsbc_alignment)/scripts/respawn_node.py --end-launch --max-restarts 0">
     <param name="config" value="$(arg config)" type="str"/>

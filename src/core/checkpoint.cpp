@@ -345,8 +345,10 @@ void replace_file(const std::string& path, const std::string& bytes, const std::
     }
     done += static_cast<size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0)
-    throw std::runtime_error("cannot sync '" + tmp + "': " + std::strerror(errno));
+  const bool synced = ::fsync(fd) == 0;
+  const int sync_errno = errno;
+  if (::close(fd) != 0 || !synced)
+    throw std::runtime_error("cannot sync '" + tmp + "': " + std::strerror(synced ? errno : sync_errno));
   if (!keep_previous.empty()) {  // the one replaced: a hard link, so that path is never missing
     ::unlink(keep_previous.c_str());
     (void)::link(path.c_str(), keep_previous.c_str());  // none yet, or a file system without hard links: none kept

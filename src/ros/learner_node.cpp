@@ -454,15 +454,17 @@ int LearnerNode::run() {
 
 int LearnerNode::interrupted() {
   const int done = session_->rounds_done();
-  if (done >= cfg_.rounds) return 0;
+  std::string where = std::to_string(done) + " of " + std::to_string(cfg_.rounds) + " rounds done";
+  if (done >= cfg_.rounds) where = "every round done, stopped in the final evaluation";
   std::string next;
   if (!replay_path_.empty())
     next = "; a replay starts anew, in another session_dir";
   else if (!cfg_.output_dir.empty())
-    next = "; resume:=true session_dir:=" + cfg_.output_dir + " goes on from there, with the answers already given";
+    next = "; the same launch with the same arguments and resume:=true session_dir:=" + cfg_.output_dir +
+           " goes on from there, with the answers already given";
   // on stderr: rosconsole prints nothing once ROS has shut down
-  std::fprintf(stderr, "[ WARN] learner: stopped by ROS before the %s ended (%d of %d rounds done)%s\n",
-               replay_path_.empty() ? "session" : "replay", done, cfg_.rounds, next.c_str());
+  std::fprintf(stderr, "[ WARN] learner: stopped by ROS before the %s ended (%s)%s\n",
+               replay_path_.empty() ? "session" : "replay", where.c_str(), next.c_str());
   return 0;
 }
 

@@ -3,6 +3,7 @@
 #include <hsbc_alignment/AnswerQuery.h>
 #include <hsbc_alignment/LearningStatus.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
@@ -25,6 +26,7 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
   answerer_ = param_or<std::string>(pnh, "answerer", "teacher:" + spec);
   limit_ = param_or<int>(pnh, "limit", 0);
   if (limit_ < 0) throw std::invalid_argument("parameter " + pnh.resolveName("limit") + " must be >= 0");
+  identity_ = "teacher " + spec + " seed " + std::to_string(seed);
   try {
     teacher_ = std::make_unique<hsbc::Teacher>(spec, hsbc::Session::teacher_seed(static_cast<uint64_t>(seed)));
   } catch (const std::invalid_argument& e) {
@@ -48,8 +50,9 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
         ROS_INFO("synthetic_teacher: resuming: answer stream restored from %s (%d answers given, %zu of the last "
                  "batch kept)", state_file_.c_str(), taken_, restored_.size());
       } else {
-        ROS_INFO("synthetic_teacher: resuming, but no %s: the answer stream starts from the beginning",
-                 state_file_.c_str());
+        ROS_WARN("synthetic_teacher: resuming, but no %s: the answer stream starts from the beginning, so the "
+                 "session's further labels will not be an uninterrupted session's%s",
+                 state_file_.c_str(), limit_ > 0 ? " and this teacher gives its ~limit of answers again" : "");
       }
     }
   }
@@ -88,6 +91,9 @@ void SyntheticTeacher::restore(const std::string& state, const std::string& sour
   std::istringstream in(state);
   std::string line, word;
   std::getline(in, line);
+  if (line != identity_)  // another teacher's or seed's stream would give other answers without a word
+    throw std::invalid_argument(source + " is the answer stream of '" + line + "', not of this '" + identity_ + "'");
+  std::getline(in, line);
   try {
     teacher_->restore_state(line);
   } catch (const std::invalid_argument& e) {
@@ -110,14 +116,15 @@ void SyntheticTeacher::restore(const std::string& state, const std::string& sour
 
 void SyntheticTeacher::save_state(const std::vector<std::pair<int64_t, hsbc::Answer>>& batch) {
   std::ostringstream os;
-  os << teacher_->save_state() << "\ntaken " << taken_ << "\nanswers";
+  os << identity_ << '\n' << teacher_->save_state() << "\ntaken " << taken_ << "\nanswers";
   for (const auto& kv : batch) os << ' ' << kv.first << ' ' << static_cast<int>(to_answer_code(kv.second));
   pnh_.setParam("state", os.str());
   if (state_file_.empty()) return;
   os << '\n';
   try {
     hsbc::write_file_atomically(state_file_, os.str());
-  } catch (const std::runtime_error& e) {  // the session goes on; only a resume after a full stop would differ
+  } catch (const std::runtime_error& e) {  // the session goes on; a resume after a full stop then says it has none
+    std::remove(state_file_.c_str());
     ROS_WARN_THROTTLE(60, "synthetic_teacher: %s: a resumed session will not continue this answer stream", e.what());
   }
 }

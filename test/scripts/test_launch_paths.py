@@ -113,8 +113,8 @@ class LaunchPaths(unittest.TestCase):
         self.assertIsNone(p.poll(), "the session ended before it could be stopped")
         os.killpg(p.pid, signal.SIGINT)
         out = p.communicate(timeout=120)[0]
-        m = re.search(r"stopped by ROS before the session ended \(([12]) of 3 rounds done\); resume:=true "
-                      r"session_dir:=(\S+) goes on from there", out)
+        m = re.search(r"stopped by ROS before the session ended \(([12]) of 3 rounds done\); the same launch with "
+                      r"the same arguments and resume:=true session_dir:=(\S+) goes on from there", out)
         self.assertIsNotNone(m, out[-4000:])
         self.assertEqual(os.path.realpath(os.path.join(self.work, m.group(2))),  # as given: from where it ran
                          os.path.realpath(os.path.join(self.work, "s4")))
@@ -133,6 +133,20 @@ class LaunchPaths(unittest.TestCase):
         for name in ("labels.csv", "ensemble.txt"):
             with open(os.path.join(self.work, "s4", name)) as a, open(os.path.join(self.work, "s5", name)) as b:
                 self.assertEqual(a.read(), b.read(), name)
+        # the stream of another teacher or seed is refused, naming both
+        env = dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:11795",
+                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        core = subprocess.Popen(["roscore", "-p", "11795"], env=env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            r = subprocess.run(["rosrun", "hsbc_alignment", "synthetic_teacher", "_teacher:=flips:3", "_seed:=1",
+                                "_resume:=true", "_state_file:=s4/teacher.state"], cwd=self.work, env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=120)
+        finally:
+            os.killpg(core.pid, signal.SIGINT)
+            core.wait(timeout=60)
+        self.assertEqual(r.returncode, 1, r.stdout[-4000:])
+        self.assertIn("is the answer stream of 'teacher flips:2 seed 1', not of this 'teacher flips:3 seed 1'", r.stdout)
 
     def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
         r = self.run_session("task:=robot.yaml", "session_dir:=s2", "ttl:=soon")

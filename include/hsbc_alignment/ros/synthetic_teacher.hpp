@@ -15,8 +15,9 @@
 // giving) in the parameter ~state, and in the file ~state_file if set (learn.launch: <session_dir>/teacher.state),
 // before it sends a batch's answers. Started again after a kill (HSBC_RESPAWN set, see scripts/respawn_node.py), it
 // takes the state back from ~state; started with ~resume true (a session resumed after the whole launch stopped),
-// from ~state_file. Either way it sends the rest of that batch's answers as they were and continues the stream, so
-// the session's labels are those of an uninterrupted one. Started otherwise, it clears a stale ~state.
+// from ~state_file (refused if another spec or seed wrote it). Either way it sends the rest of that batch's answers as
+// they were and continues the stream, so the session's labels are those of an uninterrupted one. Started otherwise,
+// it clears a stale ~state.
 #include <ros/ros.h>
 
 #include <atomic>
@@ -57,6 +58,7 @@ class SyntheticTeacher {
   std::map<int64_t, hsbc::Answer> restored_;                   // a restarted teacher: the interrupted batch's answers
   ros::NodeHandle pnh_;
   std::string state_file_;
+  std::string identity_;  // "teacher <spec> seed <seed>": the first line of its state, checked on restore
   long answered_ = 0;
   int limit_ = 0, taken_ = 0;
   bool said_limit_ = false;
