@@ -35,25 +35,31 @@ SyntheticTeacher::SyntheticTeacher(ros::NodeHandle nh, ros::NodeHandle pnh) : pn
   state_file_ = param_or<std::string>(pnh, "state_file", "");
   const bool resume = param_or<bool>(pnh, "resume", false);
   const char* respawn = std::getenv("HSBC_RESPAWN");
+  const bool restarted = respawn != nullptr && *respawn != '\0';
   std::string state;
-  if (respawn != nullptr && *respawn != '\0' && pnh.getParam("state", state)) {
+  auto read_file = [&]() {
+    std::ifstream in(state_file_);
+    if (state_file_.empty() || !in) return false;
+    state.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    restore(state, "'" + state_file_ + "' (parameter " + pnh.resolveName("state_file") + ")");
+    return true;
+  };
+  if (restarted && pnh.getParam("state", state)) {
     restore(state, "parameter " + pnh.resolveName("state"));
     ROS_WARN("synthetic_teacher: started again after it was killed (restart %s): answer stream restored (%d answers "
              "given, %zu of the interrupted batch kept)", respawn, taken_, restored_.size());
+  } else if (restarted && read_file()) {  // a master started again has lost ~state
+    ROS_WARN("synthetic_teacher: started again after it was killed (restart %s): answer stream restored from %s (%d "
+             "answers given, %zu of the interrupted batch kept)", respawn, state_file_.c_str(), taken_, restored_.size());
   } else {
     pnh.deleteParam("state");  // a stale state of an earlier launch on the same master
-    if (resume && !state_file_.empty()) {
-      std::ifstream in(state_file_);
-      if (in) {
-        const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        restore(text, "'" + state_file_ + "' (parameter " + pnh.resolveName("state_file") + ")");
-        ROS_INFO("synthetic_teacher: resuming: answer stream restored from %s (%d answers given, %zu of the last "
-                 "batch kept)", state_file_.c_str(), taken_, restored_.size());
-      } else {
-        ROS_WARN("synthetic_teacher: resuming, but no %s: the answer stream starts from the beginning, so the "
-                 "session's further labels will not be an uninterrupted session's%s",
-                 state_file_.c_str(), limit_ > 0 ? " and this teacher gives its ~limit of answers again" : "");
-      }
+    if (resume && read_file()) {
+      ROS_INFO("synthetic_teacher: resuming: answer stream restored from %s (%d answers given, %zu of the last "
+               "batch kept)", state_file_.c_str(), taken_, restored_.size());
+    } else if (resume && !state_file_.empty()) {
+      ROS_WARN("synthetic_teacher: resuming, but no %s: the answer stream starts from the beginning, so the "
+               "session's further labels will not be an uninterrupted session's%s",
+               state_file_.c_str(), limit_ > 0 ? " and this teacher gives its ~limit of answers again" : "");
     }
   }
   answer_client_ = nh.serviceClient<hsbc_alignment::AnswerQuery>(server + "/answer", /*persistent=*/true);

@@ -142,11 +142,25 @@ class LaunchPaths(unittest.TestCase):
             r = subprocess.run(["rosrun", "hsbc_alignment", "synthetic_teacher", "_teacher:=flips:3", "_seed:=1",
                                 "_resume:=true", "_state_file:=s4/teacher.state"], cwd=self.work, env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=120)
+            # and a teacher started again after a kill on a master that has lost its ~state takes the file
+            t = subprocess.Popen(["rosrun", "hsbc_alignment", "synthetic_teacher", "_teacher:=flips:2", "_seed:=1",
+                                  "_state_file:=s4/teacher.state"], cwd=self.work, env=dict(env, HSBC_RESPAWN="1"),
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+            said = ""
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and "answer stream restored" not in said:
+                line = t.stdout.readline()
+                if not line:
+                    break
+                said += line
+            os.killpg(t.pid, signal.SIGINT)
+            said += t.communicate(timeout=60)[0]
         finally:
             os.killpg(core.pid, signal.SIGINT)
             core.wait(timeout=60)
         self.assertEqual(r.returncode, 1, r.stdout[-4000:])
         self.assertIn("is the answer stream of 'teacher flips:2 seed 1', not of this 'teacher flips:3 seed 1'", r.stdout)
+        self.assertIn("answer stream restored from s4/teacher.state (30 answers given", said)
 
     def test_a_launch_argument_of_the_wrong_type_is_named_with_what_it_must_be(self):
         r = self.run_session("task:=robot.yaml", "session_dir:=s2", "ttl:=soon")

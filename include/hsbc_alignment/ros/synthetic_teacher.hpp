@@ -14,10 +14,10 @@
 // The teacher keeps its answer stream's state (the generator, the returns seen, the answers of the batch it is
 // giving) in the parameter ~state, and in the file ~state_file if set (learn.launch: <session_dir>/teacher.state),
 // before it sends a batch's answers. Started again after a kill (HSBC_RESPAWN set, see scripts/respawn_node.py), it
-// takes the state back from ~state; started with ~resume true (a session resumed after the whole launch stopped),
-// from ~state_file (refused if another spec or seed wrote it). Either way it sends the rest of that batch's answers as
-// they were and continues the stream, so the session's labels are those of an uninterrupted one. Started otherwise,
-// it clears a stale ~state.
+// takes the state back from ~state (from ~state_file when a master started again has lost it); started with ~resume
+// true (a session resumed after the whole launch stopped), from ~state_file. Another spec's or seed's is refused.
+// Either way it sends the rest of that batch's answers as they were and continues the stream, so the session's
+// labels are those of an uninterrupted one. Started otherwise, it clears a stale ~state.
 #include <ros/ros.h>
 
 #include <atomic>
