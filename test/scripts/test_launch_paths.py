@@ -43,6 +43,11 @@ class LaunchPaths(unittest.TestCase):
         return subprocess.run([os.path.join(ROOT, "scripts", "run_session.sh")] + list(args), cwd=self.work, env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600)
 
+    def ros_env(self, port, **more):
+        """The environment of a ROS command run directly: this test's ROS_HOME, a master of its own, ROS's python."""
+        return dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:%d" % port,
+                    PATH="/usr/bin:" + os.environ.get("PATH", ""), **more)
+
     def summary(self, d):
         with open(os.path.join(self.work, d, "summary.json")) as f:
             return json.load(f)
@@ -74,8 +79,7 @@ class LaunchPaths(unittest.TestCase):
         self.assertFalse(os.path.exists(os.path.join(self.ros_home, "r1")), "a node wrote into ROS_HOME")
 
         # roslaunch itself, which starts its own master: the launch ends with the replay
-        env = dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:11796",
-                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        env = self.ros_env(11796)
         r = subprocess.run(["roslaunch", "hsbc_alignment", "replay.launch", "dataset:=s1/preferences.log",
                             "task:=robot.yaml", "session_dir:=r2"], cwd=self.work, env=env,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300)
@@ -86,8 +90,7 @@ class LaunchPaths(unittest.TestCase):
     def test_roslaunch_started_by_a_program_whose_pwd_is_stale(self):
         # a program that starts roslaunch in another directory (subprocess cwd=) leaves PWD as it was: the nodes
         # take the directory roslaunch runs in, not PWD
-        env = dict(os.environ, ROS_HOME=self.ros_home, PWD="/", ROS_MASTER_URI="http://localhost:11798",
-                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        env = self.ros_env(11798, PWD="/")
         # (and a session_dir of digits, which roslaunch would pass as a number but for the launch file's type="str")
         r = subprocess.run(["roslaunch", "hsbc_alignment", "learn.launch", "task:=robot.yaml", "session_dir:=3",
                             "rounds:=1", "args:=hsbc.max_steps=20"], cwd=self.work, env=env,
@@ -97,8 +100,7 @@ class LaunchPaths(unittest.TestCase):
         self.assertIn("relative paths are taken from %s" % self.work, r.stdout)
 
     def test_ctrl_c_mid_session_says_how_to_go_on_and_the_resume_finishes_it(self):
-        env = dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:11799",
-                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        env = self.ros_env(11799)
         p = subprocess.Popen(["roslaunch", "hsbc_alignment", "learn.launch", "task:=robot.yaml", "session_dir:=s4",
                               "rounds:=3", "teacher_delay:=0.3", "args:=hsbc.max_steps=20"], cwd=self.work, env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -134,8 +136,7 @@ class LaunchPaths(unittest.TestCase):
             with open(os.path.join(self.work, "s4", name)) as a, open(os.path.join(self.work, "s5", name)) as b:
                 self.assertEqual(a.read(), b.read(), name)
         # the stream of another teacher or seed is refused, naming both
-        env = dict(os.environ, ROS_HOME=self.ros_home, ROS_MASTER_URI="http://localhost:11795",
-                   PATH="/usr/bin:" + os.environ.get("PATH", ""))
+        env = self.ros_env(11795)
         core = subprocess.Popen(["roscore", "-p", "11795"], env=env, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)
         try:
