@@ -85,6 +85,53 @@ TEST(GammaAuto, WilsonBoundAndAllowance) {
   EXPECT_EQ(auto_allowed_misfits(0.5, 1), 1);
 }
 
+// The censored fit: without censoring it is the binomial maximum-likelihood share; with counts held at the allowance
+// (members fitting the false labels beyond it) it still finds the share the plain mean under-reads.
+TEST(GammaAuto, CensoredBinomialFitRecoversTheShareBelowTheAllowance) {
+  EXPECT_EQ(censored_binomial_fit({}, {}, {}, 1.645).rate, 1.0);
+  EXPECT_EQ(censored_binomial_fit({}, {}, {}, 1.645).upper, 1.0);
+  Rng rng(3);
+  std::vector<int> count, n, uncapped, held;
+  int total = 0, seen = 0, seen_held = 0;
+  for (int b = 0; b < 400; ++b) {
+    int f = 0;
+    for (int j = 0; j < 10; ++j) f += rng.uniform() < 0.2 ? 1 : 0;
+    count.push_back(f);
+    n.push_back(10);
+    uncapped.push_back(11);  // never reached: no censoring
+    held.push_back(2);       // an allowance of 2: a count of 2 or more reads as "at least 2"
+    total += 10, seen += f, seen_held += std::min(f, 2);
+  }
+  const CensoredFit plain = censored_binomial_fit(count, n, uncapped, 1.645);
+  EXPECT_NEAR(plain.rate, static_cast<double>(seen) / total, 1.0 / 4000 + 1e-12) << "the binomial MLE k / n";
+  EXPECT_GT(plain.upper, plain.rate);
+  EXPECT_NEAR(plain.upper, wilson_upper(seen, total, 1.645), 0.003) << "many labels: close to Wilson's bound";
+  std::vector<int> capped = count;
+  for (int& c : capped) c = std::min(c, 2);
+  const CensoredFit fit = censored_binomial_fit(capped, n, held, 1.645);
+  EXPECT_LT(static_cast<double>(seen_held) / total, 0.17) << "the plain share of the held counts reads low";
+  EXPECT_NEAR(fit.rate, 0.2, 0.02);
+  EXPECT_GT(fit.upper, fit.rate);
+  EXPECT_GT(fit.upper - fit.rate, plain.upper - plain.rate) << "censored counts say less: a wider bound";
+  const CensoredFit all_held = censored_binomial_fit({2, 2, 2}, {10, 10, 10}, {2, 2, 2}, 1.645);
+  EXPECT_GT(all_held.rate, 0.9) << "every count held: as many false labels as can be";
+  EXPECT_EQ(all_held.upper, 1.0);
+  EXPECT_EQ(censored_binomial_fit({0, 0}, {10, 10}, {1, 1}, 1.645).rate, 0.0);
+  EXPECT_THROW(censored_binomial_fit({11}, {10}, {2}, 1.645), std::invalid_argument);
+  EXPECT_THROW(censored_binomial_fit({1, 1}, {10}, {2}, 1.645), std::invalid_argument);
+}
+
+TEST(GammaAuto, BinomialQuantile) {
+  EXPECT_EQ(binomial_quantile(10, 0.0, 0.9), 0);
+  EXPECT_EQ(binomial_quantile(10, 0.05, 0.9), 1);   // P(<= 0) = 0.60, P(<= 1) = 0.91
+  EXPECT_EQ(binomial_quantile(10, 0.1, 0.9), 2);    // P(<= 1) = 0.74, P(<= 2) = 0.93
+  EXPECT_EQ(binomial_quantile(10, 0.17, 0.9), 3);
+  EXPECT_EQ(binomial_quantile(10, 0.2, 0.9), 4);    // P(<= 3) = 0.88
+  EXPECT_EQ(binomial_quantile(10, 0.3, 0.5), 3);
+  EXPECT_EQ(binomial_quantile(10, 0.3, 0.0), 0);
+  EXPECT_EQ(binomial_quantile(10, 1.0, 0.9), 10);
+}
+
 // On a reward the networks learn easily (x0), the estimate follows the share of false labels, and the cut it gives
 // is the reference code's N - E - 1 (one vote of slack over the E false labels per batch), whether the learner's own
 // ensemble judges the labels or a probe does.

@@ -46,6 +46,8 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_members", auto_members, "gamma auto: 0: the learner's own ensemble judges the labels; > 0: a probe of this many members, an HSBC ensemble with the fixed cut auto_gamma")
       .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma (auto_members > 0)")
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
+      .add("auto_estimate", auto_estimate, "gamma auto: mean (the share of contradicted labels) | censored (a binomial fit to the trained batches' counts, a count at its batch's allowance read as 'at least')")
+      .add("auto_spread", auto_spread, "gamma auto: batches (the auto_quantile of the stored batches' shares) | binomial (that of a batch whose labels each err at the estimated rate)")
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
       .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)")
       .add("auto_max_gamma", auto_max_gamma, "gamma auto: the largest gamma it sets (a member may contradict at most this share of a batch, at least one label)")
@@ -75,7 +77,13 @@ void HsbcSettings::validate() const {
   if (auto_members < 0 || auto_members == 1) bad("hsbc.auto_members", "must be 0 (no probe) or >= 2");
   if (!(auto_gamma >= 0.0 && auto_gamma < 1.0)) bad("hsbc.auto_gamma", "must be in [0, 1)");
   if (!(auto_z >= 0 && auto_z <= 10)) bad("hsbc.auto_z", "must be in [0, 10]");
+  if (auto_estimate != "mean" && auto_estimate != "censored")
+    bad("hsbc.auto_estimate", "unknown estimate '" + auto_estimate + "' (mean, censored)");
+  if (auto_spread != "batches" && auto_spread != "binomial")
+    bad("hsbc.auto_spread", "unknown spread '" + auto_spread + "' (batches, binomial)");
   if (!(auto_share > 0 && auto_share <= 1)) bad("hsbc.auto_share", "must be in (0, 1]");
+  if (auto_estimate == "censored" && auto_share != 1.0)
+    bad("hsbc.auto_share", "must be 1 with auto_estimate censored (it fits every judged label's batch count)");
   if (!(auto_quantile >= 0 && auto_quantile <= 1)) bad("hsbc.auto_quantile", "must be in [0, 1]");
   if (!(auto_max_gamma > 0 && auto_max_gamma < 1)) bad("hsbc.auto_max_gamma", "must be in (0, 1)");
   if (!(auto_full_training >= 0 && auto_full_training < 1)) bad("hsbc.auto_full_training", "must be in [0, 1)");
@@ -164,6 +172,80 @@ double wilson_upper(int k, int n, double z) {
   return std::min(1.0, (centre + half) / (1.0 + z2 / n));
 }
 
+CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
+                                  double z) {
+  if (count.size() != n.size() || cap.size() != n.size())
+    throw std::invalid_argument("censored_binomial_fit: count, n and cap differ in size");
+  if (count.empty()) return {};
+  constexpr int kGrid = 4000;  // shares i / kGrid, i in [0, kGrid)
+  int max_n = 0;
+  for (size_t b = 0; b < n.size(); ++b) {
+    if (n[b] < 1 || count[b] < 0 || count[b] > n[b] || cap[b] < 0)
+      throw std::invalid_argument("censored_binomial_fit: batch " + std::to_string(b) + " has count " +
+                                  std::to_string(count[b]) + " of " + std::to_string(n[b]) + ", cap " + std::to_string(cap[b]));
+    max_n = std::max(max_n, n[b]);
+  }
+  std::vector<double> lchoose(static_cast<size_t>(max_n + 1) * (max_n + 1));
+  for (int m = 0; m <= max_n; ++m)
+    for (int k = 0; k <= m; ++k)
+      lchoose[static_cast<size_t>(m) * (max_n + 1) + k] = std::lgamma(m + 1.0) - std::lgamma(k + 1.0) - std::lgamma(m - k + 1.0);
+  const double kNegInf = -std::numeric_limits<double>::infinity();
+  auto loglik = [&](double p) {
+    const double lp = std::log(p), lq = std::log1p(-p);
+    double l = 0;
+    for (size_t b = 0; b < n.size(); ++b) {
+      const int m = n[b];
+      auto lpmf = [&](int k) {
+        if (p == 0) return k == 0 ? 0.0 : kNegInf;
+        return lchoose[static_cast<size_t>(m) * (max_n + 1) + k] + k * lp + (m - k) * lq;
+      };
+      if (count[b] < cap[b]) {
+        l += lpmf(count[b]);
+      } else {  // at least cap[b]: log sum_{k >= cap} pmf(k)
+        double s = 0;
+        for (int k = std::min(cap[b], m); k <= m; ++k) s += std::exp(lpmf(k));
+        l += s > 0 ? std::log(s) : kNegInf;
+      }
+      if (l == kNegInf) return l;
+    }
+    return l;
+  };
+  std::vector<double> l(kGrid);
+  int best = 0;
+  for (int i = 0; i < kGrid; ++i) {
+    l[i] = loglik(static_cast<double>(i) / kGrid);
+    if (l[i] > l[best]) best = i;
+  }
+  int up = best;  // the likelihood is unimodal in the share (binomial terms and upper tails are log-concave)
+  while (up + 1 < kGrid && 2.0 * (l[best] - l[up + 1]) <= z * z) ++up;
+  CensoredFit f;
+  f.rate = static_cast<double>(best) / kGrid;
+  f.upper = up + 1 == kGrid ? 1.0 : static_cast<double>(up) / kGrid;
+  return f;
+}
+
+namespace {
+// The q quantile of the shares (the ceil(q n)-th smallest, at least the smallest); 0 with none or q = 0.
+double upper_quantile(std::vector<double> shares, double q) {
+  if (shares.empty() || q <= 0) return 0;
+  std::sort(shares.begin(), shares.end());
+  const size_t k = static_cast<size_t>(std::ceil(q * shares.size() - 1e-9));
+  return shares[std::min(shares.size(), std::max<size_t>(k, 1)) - 1];
+}
+}  // namespace
+
+int binomial_quantile(int n, double p, double q) {
+  if (q <= 0 || p <= 0) return 0;
+  if (p >= 1) return n;
+  double cdf = 0;
+  for (int k = 0; k < n; ++k) {
+    cdf += std::exp(std::lgamma(n + 1.0) - std::lgamma(k + 1.0) - std::lgamma(n - k + 1.0) + k * std::log(p) +
+                    (n - k) * std::log1p(-p));
+    if (cdf >= q - 1e-12) return k;
+  }
+  return n;
+}
+
 int auto_allowed_misfits(double upper, int n) {
   const int a = static_cast<int>(std::floor(std::max(0.0, upper) * n + 1e-9)) + 1;
   return std::min(a, n);
@@ -171,7 +253,9 @@ int auto_allowed_misfits(double upper, int n) {
 
 int HsbcLearner::allowed_misfits(int n) const {
   if (!s_.gamma_auto) return n - cut_threshold(s_.gamma, n);
-  const int spread = static_cast<int>(std::ceil(estimate_.batch_quantile * n - 1e-9));  // the batches' spread
+  // the batches' spread: the stored batches' auto_quantile, or that of a batch of n whose labels each err at the rate
+  const int spread = s_.auto_spread == "binomial" ? binomial_quantile(n, estimate_.rate, s_.auto_quantile)
+                                                  : static_cast<int>(std::ceil(estimate_.batch_quantile * n - 1e-9));
   // At most auto_max_gamma of the batch (half by default): a looser cut leaves nothing to learn, and an ensemble that
   // never trains (its members meet every cut as they are) would keep contradicting about half the labels, and so
   // keep its estimate up.
@@ -195,7 +279,15 @@ std::string HsbcLearner::save_state() const {
   std::ostringstream os;
   char q[40];
   std::snprintf(q, sizeof q, "%a", estimate_.batch_quantile);
-  os << "gamma_auto " << estimate_.labels << ' ' << estimate_.contradicted << ' ' << q << '\n';
+  if (s_.auto_estimate == "censored") {
+    char r[40], u[40];
+    std::snprintf(r, sizeof r, "%a", estimate_.rate);
+    std::snprintf(u, sizeof u, "%a", estimate_.upper);
+    os << "gamma_auto_censored " << estimate_.labels << ' ' << estimate_.contradicted << ' ' << q << ' ' << r << ' '
+       << u << '\n';
+  } else {
+    os << "gamma_auto " << estimate_.labels << ' ' << estimate_.contradicted << ' ' << q << '\n';
+  }
   if (probe_) probe_->ensemble().save(os);
   return os.str();
 }
@@ -205,15 +297,31 @@ void HsbcLearner::load_state(const std::string& bytes) {
   std::istringstream is(bytes);
   std::string tag, qtext;
   NoiseEstimate e;
-  char* end = nullptr;
-  if (!(is >> tag >> e.labels >> e.contradicted >> qtext) || tag != "gamma_auto" || e.labels < 0 ||
-      e.contradicted < 0 || e.contradicted > e.labels ||
-      !((e.batch_quantile = std::strtod(qtext.c_str(), &end)) >= 0 && e.batch_quantile <= 1) || *end != '\0')
-    throw std::runtime_error("hsbc: the gamma auto state is malformed (no 'gamma_auto LABELS CONTRADICTED QUANTILE' line)");
+  const bool censored = s_.auto_estimate == "censored";
+  const std::string want = censored ? "gamma_auto_censored" : "gamma_auto";
+  auto hex = [](const std::string& text, double& v) {
+    char* end = nullptr;
+    v = std::strtod(text.c_str(), &end);
+    return !text.empty() && *end == '\0' && v >= 0 && v <= 1;
+  };
+  if (!(is >> tag))
+    throw std::runtime_error("hsbc: the gamma auto state is empty");
+  if (tag != want)
+    throw std::runtime_error("hsbc: the gamma auto state is of hsbc.auto_estimate " +
+                             std::string(tag == "gamma_auto_censored" ? "censored" : tag == "gamma_auto" ? "mean" : "'" + tag + "'") +
+                             "; this session's is " + s_.auto_estimate);
+  CensoredFit fit;
+  std::string rtext, utext;
+  if (!(is >> e.labels >> e.contradicted >> qtext) || e.labels < 0 || e.contradicted < 0 || e.contradicted > e.labels ||
+      !hex(qtext, e.batch_quantile) ||
+      (censored && !(is >> rtext >> utext && hex(rtext, fit.rate) && hex(utext, fit.upper) && fit.rate <= fit.upper)))
+    throw std::runtime_error("hsbc: the gamma auto state is malformed (no '" + want + " LABELS CONTRADICTED QUANTILE" +
+                             (censored ? " RATE UPPER" : "") + "' line)");
+  trained_batches_ = static_cast<int>(packed_.size());  // a checkpoint is taken after a round's training
   if (!probe_) {
     if (is.get() != '\n' || is.peek() != std::char_traits<char>::eof())
       throw std::runtime_error("hsbc: the gamma auto state has a probe; this session has none (hsbc.auto_members 0)");
-    set_estimate(e.labels, e.contradicted, e.batch_quantile);
+    set_estimate(e.labels, e.contradicted, e.batch_quantile, censored ? &fit : nullptr);
     return;
   }
   is.get();
@@ -224,15 +332,16 @@ void HsbcLearner::load_state(const std::string& bytes) {
                              " members of input " + std::to_string(p.input_dim()) + "; this session's has " +
                              std::to_string(now.members()) + " of input " + std::to_string(now.input_dim()));
   probe_->mutable_ensemble() = std::move(p);
-  set_estimate(e.labels, e.contradicted, e.batch_quantile);
+  probe_->trained_batches_ = static_cast<int>(probe_->packed_.size());
+  set_estimate(e.labels, e.contradicted, e.batch_quantile, censored ? &fit : nullptr);
 }
 
-void HsbcLearner::set_estimate(int labels, int contradicted, double batch_quantile) {
+void HsbcLearner::set_estimate(int labels, int contradicted, double batch_quantile, const CensoredFit* fit) {
   estimate_.batch_quantile = batch_quantile;
   estimate_.labels = labels;
   estimate_.contradicted = contradicted;
-  estimate_.rate = labels > 0 ? static_cast<double>(contradicted) / labels : 1.0;
-  estimate_.upper = wilson_upper(contradicted, labels, s_.auto_z);
+  estimate_.rate = fit ? fit->rate : labels > 0 ? static_cast<double>(contradicted) / labels : 1.0;
+  estimate_.upper = fit ? fit->upper : wilson_upper(contradicted, labels, s_.auto_z);
   recut();
 }
 
@@ -345,6 +454,7 @@ double HsbcLearner::surrogate(double S, int cut) const { return -log_sigmoid(s_.
 UpdateStats HsbcLearner::train(int round) {
   UpdateStats st;
   const auto t0 = Clock::now();
+  trained_batches_ = static_cast<int>(packed_.size());
   if (packed_.empty()) {
     st.survivors = ensemble_.members();
     return st;
@@ -393,31 +503,49 @@ UpdateStats HsbcLearner::update(int round) {
   if (s_.gamma_auto) {  // a new estimate from every label so far, then every stored batch re-cut by it
     const auto t0 = Clock::now();
     if (probe_) probe_->update(round);  // the probe learns every label so far
-    // the labels of the pairs the probe (or, without one, this ensemble as the last round left it) orders most
-    // clearly (ties broken by label order); a tie contradicts
-    const std::vector<float> margin = probe_ ? probe_->label_margins() : label_margins();
-    const int n = static_cast<int>(margin.size());
-    std::vector<int> order(n);
-    for (int i = 0; i < n; ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return std::fabs(margin[a]) > std::fabs(margin[b]); });
-    const int counted = n == 0 ? 0 : std::max(1, static_cast<int>(std::ceil(s_.auto_share * n - 1e-9)));
-    int against = 0;
-    for (int i = 0; i < counted; ++i) against += margin[order[i]] <= 0 ? 1 : 0;
-    // every stored batch's share of contradicted labels (margins are in batch order), and their auto_quantile
-    std::vector<double> shares;
-    size_t at = 0;
-    for (const auto& b : probe_ ? probe_->packed() : packed_) {
-      int c = 0;
-      for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
-      shares.push_back(static_cast<double>(c) / b.pairs());
+    const HsbcLearner& judge = probe_ ? *probe_.get() : *this;
+    const std::vector<float> margin = judge.label_margins();
+    if (s_.auto_estimate == "censored") {
+      // each batch the judge was trained on: its count of contradicted labels, censored at the labels its members
+      // were allowed to contradict (its cut as that training left it); a newer batch is judged from the next round
+      std::vector<int> count, pairs, cap;
+      std::vector<double> shares;
+      int labels = 0, against = 0;
+      size_t at = 0;
+      for (int k = 0; k < static_cast<int>(judge.packed_.size()); ++k) {
+        const PackedBatch& b = judge.packed_[k];
+        int c = 0;
+        for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
+        if (k >= judge.trained_batches_) continue;
+        count.push_back(c);
+        pairs.push_back(b.pairs());
+        cap.push_back(b.pairs() - b.cut);
+        shares.push_back(static_cast<double>(c) / b.pairs());
+        labels += b.pairs();
+        against += c;
+      }
+      const CensoredFit fit = censored_binomial_fit(count, pairs, cap, s_.auto_z);
+      set_estimate(labels, against, upper_quantile(shares, s_.auto_quantile), &fit);
+    } else {
+      // the labels of the pairs the probe (or, without one, this ensemble as the last round left it) orders most
+      // clearly (ties broken by label order); a tie contradicts
+      const int n = static_cast<int>(margin.size());
+      std::vector<int> order(n);
+      for (int i = 0; i < n; ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return std::fabs(margin[a]) > std::fabs(margin[b]); });
+      const int counted = n == 0 ? 0 : std::max(1, static_cast<int>(std::ceil(s_.auto_share * n - 1e-9)));
+      int against = 0;
+      for (int i = 0; i < counted; ++i) against += margin[order[i]] <= 0 ? 1 : 0;
+      // every stored batch's share of contradicted labels (margins are in batch order), and their auto_quantile
+      std::vector<double> shares;
+      size_t at = 0;
+      for (const auto& b : judge.packed_) {
+        int c = 0;
+        for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
+        shares.push_back(static_cast<double>(c) / b.pairs());
+      }
+      set_estimate(counted, against, upper_quantile(shares, s_.auto_quantile));
     }
-    double q = 0;
-    if (!shares.empty() && s_.auto_quantile > 0) {
-      std::sort(shares.begin(), shares.end());
-      const size_t k = static_cast<size_t>(std::ceil(s_.auto_quantile * shares.size() - 1e-9));
-      q = shares[std::min(shares.size(), std::max<size_t>(k, 1)) - 1];
-    }
-    set_estimate(counted, against, q);
     probe_seconds = seconds_since(t0);
   }
   UpdateStats st = train(round);

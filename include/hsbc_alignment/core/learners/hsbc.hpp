@@ -21,9 +21,17 @@ struct HsbcSettings : LearnerSettings {
   int auto_members = 0;         // 0: the learner's own ensemble judges the labels; > 0: a probe of this many members
   double auto_gamma = 0.5;      // the probe's gamma (an HSBC ensemble with a fixed cut, trained on every batch)
   double auto_z = 1.645;        // standard normal quantile of the estimate's one-sided upper bound (95 %)
+  /// How the share of false labels is estimated from the judged labels (gamma_auto.md): "mean", the share of
+  /// contradicted labels; "censored", a binomial fit to each trained batch's count of contradicted labels in which
+  /// a count at the batch's allowance only says "at least that many" (members trained to meet a cut may fit the
+  /// false labels beyond it, so such a count hides how many there are).
+  std::string auto_estimate = "mean";
   double auto_share = 1.0;      // the part of the labels counted: those whose pairs the reward orders most clearly
   double auto_quantile = 0.9;   // the allowance covers this quantile of the batches' shares of contradicted labels
                                 // (1: the worst stored batch)
+  /// Whose quantile: "batches", the stored batches' shares as judged; "binomial", that of a batch whose labels
+  /// each err on their own at the estimated rate (a judged count can be held down by members fitting false labels).
+  std::string auto_spread = "batches";
   double auto_max_gamma = 0.5;  // the largest gamma auto sets: a member may always contradict at most this share of
                                 // a batch (at least one label)
   /// While gamma auto allows at most this share of the latest batch to be contradicted (few false labels
@@ -76,12 +84,23 @@ struct PackedBatch {
 struct NoiseEstimate {
   int labels = 0;               // labels counted: the auto_share of the probe's labels it orders most clearly
   int contradicted = 0;         // of them, those the probe's ensemble-mean reward orders the other way
-  double rate = 1.0;            // contradicted / labels (1 with no label)
-  double upper = 1.0;           // its one-sided Wilson upper bound
+  double rate = 1.0;            // the estimated share: contradicted / labels ("mean"), or the censored fit's (1 with no label)
+  double upper = 1.0;           // its one-sided upper bound (Wilson's, or the censored fit's likelihood-ratio bound)
   double batch_quantile = 1.0;  // the auto_quantile of the stored batches' shares of contradicted labels
 };
 /// The one-sided Wilson score upper bound of a binomial rate k / n at the standard normal quantile z (1 for n = 0).
 double wilson_upper(int k, int n, double z);
+/// The censored binomial fit (`hsbc.auto_estimate: censored`): batch b shows count[b] contradicted labels of n[b];
+/// a count >= cap[b] (the labels its members were allowed to contradict) counts as "at least cap[b]". Returns the
+/// maximum-likelihood share (on a grid of 1/4000) and the largest share within the one-sided likelihood-ratio
+/// bound at z (2 (l(rate) - l(upper)) <= z^2); {1, 1} with no batch.
+struct CensoredFit {
+  double rate = 1.0, upper = 1.0;
+};
+CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
+                                  double z);
+/// The smallest k with P(Binomial(n, p) <= k) >= q (0 for q <= 0 or p <= 0).
+int binomial_quantile(int n, double p, double q);
 /// The labels of a batch of n a member may contradict under gamma auto by the mean: floor(upper n) + 1 (the
 /// estimated count of false labels, rounded down, and one vote of slack), at most n. (The learner's allowance is
 /// the larger of this and the batches' spread, HsbcLearner::allowed_misfits.)
@@ -176,8 +195,10 @@ class HsbcLearner : public PreferenceLearner {
   double surrogate(double S, int cut) const;
   /// Sets every stored batch's cut from allowed_misfits (gamma auto, after a new estimate).
   void recut();
-  /// gamma auto: the estimate from the probe's counts, then recut().
-  void set_estimate(int labels, int contradicted, double batch_quantile);
+  /// gamma auto: the estimate from the probe's counts, then recut(). The censored estimate passes its fit (rate and
+  /// upper); the mean one computes them from the counts.
+  void set_estimate(int labels, int contradicted, double batch_quantile, const CensoredFit* fit = nullptr);
+  int trained_batches_ = 0;                         // stored batches the last training saw (gamma auto judges those)
   HsbcSettings s_;
   uint64_t seed_;
   ProbeHolder probe_;                               // gamma auto with auto_members > 0
