@@ -48,6 +48,7 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
       .add("auto_estimate", auto_estimate, "gamma auto: mean (the share of contradicted labels) | censored (a binomial fit to the trained batches' counts, a count at its batch's allowance read as 'at least')")
       .add("auto_spread", auto_spread, "gamma auto: batches (the auto_quantile of the stored batches' shares) | binomial (that of a batch whose labels each err at the estimated rate)")
+      .add("auto_train", auto_train, "gamma auto: bound (members train toward the filter's cut) | estimate (toward the point estimate's tighter cut; the filter keeps the bound's)")
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
       .add("auto_quantile", auto_quantile, "gamma auto: quantile of the batches' contradicted shares the allowance covers (1: the worst batch; 0: off)")
       .add("auto_max_gamma", auto_max_gamma, "gamma auto: the largest gamma it sets (a member may contradict at most this share of a batch, at least one label)")
@@ -81,6 +82,8 @@ void HsbcSettings::validate() const {
     bad("hsbc.auto_estimate", "unknown estimate '" + auto_estimate + "' (mean, censored)");
   if (auto_spread != "batches" && auto_spread != "binomial")
     bad("hsbc.auto_spread", "unknown spread '" + auto_spread + "' (batches, binomial)");
+  if (auto_train != "bound" && auto_train != "estimate")
+    bad("hsbc.auto_train", "unknown target '" + auto_train + "' (bound, estimate)");
   if (!(auto_share > 0 && auto_share <= 1)) bad("hsbc.auto_share", "must be in (0, 1]");
   if (auto_estimate == "censored" && auto_share != 1.0)
     bad("hsbc.auto_share", "must be 1 with auto_estimate censored (it fits every judged label's batch count)");
@@ -263,6 +266,12 @@ int HsbcLearner::allowed_misfits(int n) const {
   return std::min(std::max(auto_allowed_misfits(estimate_.upper, n), spread), cap);
 }
 
+int HsbcLearner::train_misfits(int n) const {
+  const int a = allowed_misfits(n);
+  if (!s_.gamma_auto || s_.auto_train == "bound") return a;
+  return std::min(a, auto_allowed_misfits(estimate_.rate, n));
+}
+
 int HsbcLearner::patience_now() const {
   if (!s_.gamma_auto || s_.auto_full_training <= 0 || packed_.empty()) return s_.patience;
   const int n = packed_.back().pairs();
@@ -271,7 +280,10 @@ int HsbcLearner::patience_now() const {
 }
 
 void HsbcLearner::recut() {
-  for (auto& b : packed_) b.cut = b.pairs() - allowed_misfits(b.pairs());
+  for (auto& b : packed_) {
+    b.cut = b.pairs() - allowed_misfits(b.pairs());
+    b.train_cut = b.pairs() - train_misfits(b.pairs());
+  }
 }
 
 std::string HsbcLearner::save_state() const {
@@ -374,6 +386,7 @@ void HsbcLearner::add_batch(const std::vector<LabeledQuery>& batch) {
     pb.sign.push_back(cut[j]->answer == Answer::kFirst ? 1.f : -1.f);
   }
   pb.cut = n - allowed_misfits(n);
+  pb.train_cut = n - train_misfits(n);
   // Distinct states: a column's bytes identify it (equal features give equal rewards, so merging is exact).
   const int d = ensemble_.input_dim();
   const Eigen::Index U = states_.cols();
@@ -519,7 +532,7 @@ UpdateStats HsbcLearner::update(int round) {
         if (k >= judge.trained_batches_) continue;
         count.push_back(c);
         pairs.push_back(b.pairs());
-        cap.push_back(b.pairs() - b.cut);
+        cap.push_back(b.pairs() - b.train_cut);
         shares.push_back(static_cast<double>(c) / b.pairs());
         labels += b.pairs();
         against += c;

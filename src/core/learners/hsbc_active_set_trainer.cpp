@@ -67,16 +67,16 @@ double HsbcLearner::train_active_set(int m, int& steps) {
         const float d = static_cast<float>(s_.stop_margin) - b.sign[j] * diffs[k][j];
         if (d >= 0) deficits.push_back(d);
       }
-      loss += surrogate(S, b.cut);
+      loss += surrogate(S, b.train_cut);
       const int v = b.pairs() - static_cast<int>(deficits.size());
-      short_by[k] = std::max(0, b.cut - v);
+      short_by[k] = std::max(0, b.train_cut - v);
       if (short_by[k] > 0) {
         std::partial_sort(deficits.begin(), deficits.begin() + short_by[k], deficits.end());
         for (int i = 0; i < short_by[k]; ++i) shortfall += deficits[i];
       }
       active[k] = short_by[k] > 0 ? 1 : 0;
       if (!active[k]) {
-        add_batch_gradient(k, dloss_dsoft(S, b.cut), diffs[k], dout.data());
+        add_batch_gradient(k, dloss_dsoft(S, b.train_cut), diffs[k], dout.data());
         any_met = true;
       }
     }
@@ -151,7 +151,7 @@ double HsbcLearner::train_active_set(int m, int& steps) {
     }
     bool active_met = true;
     for (int k = 0; k < K; ++k)
-      if (active[k] && met[k] < packed_[k].cut) active_met = false;
+      if (active[k] && met[k] < packed_[k].train_cut) active_met = false;
     if (active_met && since_check > 0) {  // every trained batch now meets its cut: look at all of them again
       need_check = true;                   // (right after a check, float noise between the two passes can
       continue;                            // put a label on the margin: then just take the step)
@@ -163,7 +163,7 @@ double HsbcLearner::train_active_set(int m, int& steps) {
       const int k = live[i].batch;
       const float sgn = b.sign[live[i].pair];
       const double sj = sigmoid(s_.beta * sgn * ldiff[i]);
-      add_pair_gradient(b.length, live_idx.data() + off, dloss_dsoft(S[k], b.cut) * s_.beta * sgn * sj * (1.0 - sj),
+      add_pair_gradient(b.length, live_idx.data() + off, dloss_dsoft(S[k], b.train_cut) * s_.beta * sgn * sj * (1.0 - sj),
                         doutl.data());
       off += 2 * static_cast<size_t>(b.length);
     }

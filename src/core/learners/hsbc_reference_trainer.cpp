@@ -24,8 +24,8 @@ double HsbcLearner::train_reference(int m, int& steps) {
     loss = 0;
     for (int k = 0; k < K; ++k) {
       const double S = soft_vote(k, diffs[k]);
-      loss += surrogate(S, packed_[k].cut);
-      add_batch_gradient(k, dloss_dsoft(S, packed_[k].cut), diffs[k], dout.data());
+      loss += surrogate(S, packed_[k].train_cut);
+      add_batch_gradient(k, dloss_dsoft(S, packed_[k].train_cut), diffs[k], dout.data());
     }
     std::fill(grad.begin(), grad.end(), 0.f);
     ensemble_.backward(m, states_, dout, ws, grad.data());

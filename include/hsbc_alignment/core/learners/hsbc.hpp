@@ -32,6 +32,9 @@ struct HsbcSettings : LearnerSettings {
   /// Whose quantile: "batches", the stored batches' shares as judged; "binomial", that of a batch whose labels
   /// each err on their own at the estimated rate (a judged count can be held down by members fitting false labels).
   std::string auto_spread = "batches";
+  /// What the members train toward: "bound", the cut the filter applies; "estimate", the tighter cut of the point
+  /// estimate (floor(rate n) + 1 labels allowed), while the filter still applies the bound's.
+  std::string auto_train = "bound";
   double auto_max_gamma = 0.5;  // the largest gamma auto sets: a member may always contradict at most this share of
                                 // a batch (at least one label)
   /// While gamma auto allows at most this share of the latest batch to be contradicted (few false labels
@@ -77,6 +80,7 @@ struct PackedBatch {
   std::vector<float> sign;      // s_j = +1 when the first segment is preferred, -1 otherwise
   int length = 0;               // L
   int cut = 0;                  // c_k = floor((1 - gamma) n); gamma auto: n - allowed_misfits(n), every round
+  int train_cut = 0;            // the votes the trainers aim at: cut, or more (gamma auto, auto_train estimate)
   int pairs() const { return static_cast<int>(sign.size()); }
 };
 
@@ -170,6 +174,9 @@ class HsbcLearner : public PreferenceLearner {
   /// The labels of a batch of n a member may contradict: n - floor((1 - gamma) n), or under gamma auto the larger
   /// of the last estimate's floor(upper n) + 1 and ceil(batch_quantile n), at most n / 2 (at least 1).
   int allowed_misfits(int n) const;
+  /// The labels of a batch of n a member is trained to contradict at most: allowed_misfits(n), or under gamma auto
+  /// with auto_train estimate the smaller floor(rate n) + 1.
+  int train_misfits(int n) const;
   /// The active-set trainer's patience in the coming training: 0 under gamma auto while allowed_misfits of the
   /// latest batch is at most auto_full_training of it, hsbc.patience otherwise.
   int patience_now() const;
