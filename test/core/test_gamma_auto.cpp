@@ -352,6 +352,70 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
   }
 }
 
+// The experimental variants (gamma_auto.md, "Variants"): the censored estimate judges only the batches the last
+// training saw and comes back exactly from a checkpoint; a state of the other estimate is refused, naming both.
+// auto_spread binomial covers the quantile of a batch erring at the estimated rate; auto_train estimate trains toward
+// the point estimate's cut, never looser than the filter's.
+TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
+  std::vector<std::vector<LabeledQuery>> batches;
+  Rng rng(6);
+  int64_t id = 0;
+  for (int k = 0; k < 16; ++k) batches.push_back(batch(10, 2, rng, id));
+  HsbcSettings s = auto_settings();
+  s.auto_estimate = "censored";
+  s.auto_spread = "binomial";
+  s.auto_train = "estimate";
+  HsbcLearner a(kD, s, 9, nullptr);
+  for (int k = 0; k < 15; ++k) {
+    a.add_batch(batches[k]);
+    a.update(k);
+    const NoiseEstimate& e = a.noise_estimate();
+    EXPECT_EQ(e.labels, 10 * k) << "round " << k << ": the batches trained before it";
+    const int allowed = std::min(std::max(auto_allowed_misfits(e.upper, 10), binomial_quantile(10, e.rate, 0.9)), 5);
+    EXPECT_EQ(a.allowed_misfits(10), allowed) << "round " << k;
+    EXPECT_EQ(a.train_misfits(10), std::min(allowed, auto_allowed_misfits(e.rate, 10))) << "round " << k;
+    for (const auto& b : a.packed()) {
+      EXPECT_EQ(b.cut, 10 - allowed);
+      EXPECT_EQ(b.train_cut, 10 - a.train_misfits(10));
+      EXPECT_GE(b.train_cut, b.cut);
+    }
+  }
+  EXPECT_NEAR(a.noise_estimate().rate, 0.2, 0.07);
+  HsbcLearner b(kD, s, 9, nullptr);
+  for (int k = 0; k < 15; ++k) b.add_batch(batches[k]);
+  b.mutable_ensemble() = a.ensemble();
+  b.load_state(a.save_state());
+  EXPECT_EQ(b.save_state(), a.save_state());
+  EXPECT_EQ(b.noise_estimate().rate, a.noise_estimate().rate);
+  EXPECT_EQ(b.noise_estimate().upper, a.noise_estimate().upper);
+  a.add_batch(batches[15]);
+  b.add_batch(batches[15]);
+  a.update(15);
+  b.update(15);
+  const auto pa = all_params(a.ensemble()), pb = all_params(b.ensemble());
+  EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
+  EXPECT_EQ(b.save_state(), a.save_state());
+  HsbcLearner mean(kD, auto_settings(), 9, nullptr);
+  for (int k = 0; k < 16; ++k) mean.add_batch(batches[k]);
+  try {
+    mean.load_state(a.save_state());
+    ADD_FAILURE() << "a censored estimate's state accepted by the mean estimate";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("censored"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("mean"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(b.load_state("gamma_auto_censored 10 2 0x0p+0 0x1p-2\n"), std::runtime_error);  // no upper
+  // a fixed gamma trains toward the cut it filters with
+  HsbcSettings fixed;
+  fixed.members = 4;
+  fixed.gamma = 0.3;
+  fixed.auto_train = "estimate";
+  HsbcLearner f(kD, fixed, 3, nullptr);
+  f.add_batch(batches[0]);
+  f.update(0);
+  EXPECT_EQ(f.packed()[0].train_cut, f.packed()[0].cut);
+}
+
 TEST(GammaAuto, SessionSettings) {
   const std::string cd = HSBC_TEST_CONFIG_DIR;
   const SessionConfig c = load_session(cd + "/session.yaml", {"gamma=auto"}, cd);
@@ -361,7 +425,8 @@ TEST(GammaAuto, SessionSettings) {
   for (const std::string bad : {"gamma=automatic", "gamma=1.5", "hsbc.auto_gamma=1", "hsbc.auto_members=1",
                                 "hsbc.auto_z=-1", "hsbc.auto_max_gamma=0", "hsbc.auto_max_gamma=1",
                                 "hsbc.auto_max_gamma=-0.1", "hsbc.auto_full_training=1",
-                                "hsbc.auto_full_training=-0.1"}) {
+                                "hsbc.auto_full_training=-0.1", "hsbc.auto_estimate=median",
+                                "hsbc.auto_spread=none", "hsbc.auto_train=both"}) {
     try {
       load_session(cd + "/session.yaml", {bad}, cd).validate();
       ADD_FAILURE() << "accepted: " << bad;
