@@ -405,6 +405,7 @@ TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
     EXPECT_NE(std::string(e.what()).find("mean"), std::string::npos) << e.what();
   }
   EXPECT_THROW(b.load_state("gamma_auto_censored 10 2 0x0p+0 0x1p-2\n"), std::runtime_error);  // no upper
+  EXPECT_THROW(b.load_state("xyz 10 2 0x0p+0 0x1p-2 0x1p-1\n"), std::runtime_error);
   // a fixed gamma trains toward the cut it filters with
   HsbcSettings fixed;
   fixed.members = 4;
@@ -414,6 +415,43 @@ TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
   f.add_batch(batches[0]);
   f.update(0);
   EXPECT_EQ(f.packed()[0].train_cut, f.packed()[0].cut);
+}
+
+// auto_train estimate: the trainers aim at train_cut, tighter than the filter's cut, so members train longer and
+// meet it; the filter still applies the bound's cut.
+TEST(GammaAuto, TrainingAimsAtTheTrainCut) {
+  std::vector<std::vector<LabeledQuery>> batches;
+  Rng rng(8);
+  int64_t id = 0;
+  for (int k = 0; k < 8; ++k) batches.push_back(batch(10, 0, rng, id));
+  HsbcSettings s = auto_settings();
+  s.members = 8;
+  s.auto_full_training = 0;
+  HsbcLearner bound(kD, s, 4, nullptr);
+  s.auto_train = "estimate";
+  HsbcLearner aimed(kD, s, 4, nullptr);
+  int steps_bound = 0, steps_aimed = 0, tighter = 0;
+  MlpWorkspace ws;
+  for (int k = 0; k < 8; ++k) {
+    bound.add_batch(batches[k]);
+    aimed.add_batch(batches[k]);
+    steps_bound += bound.update(k).steps_run;
+    steps_aimed += aimed.update(k).steps_run;
+    for (const auto& b : aimed.packed()) tighter += b.train_cut > b.cut ? 1 : 0;
+  }
+  EXPECT_GT(tighter, 0) << "the point estimate's cut is tighter than the bound's in some rounds";
+  EXPECT_GT(steps_aimed, steps_bound) << "otherwise the two learners are the same: only train_cut differs";
+  for (int m = 0; m < aimed.ensemble().members(); ++m)
+    for (const auto& b : aimed.packed())
+      EXPECT_GE(hard_votes(aimed.ensemble(), m, b, ws), b.cut) << "member " << m << " survives the filter";
+  HsbcLearner again(kD, s, 4, nullptr);  // the last training aimed at train_cut: every member meets it on the batches
+  for (int k = 0; k < 8; ++k) again.add_batch(batches[k]);
+  again.mutable_ensemble() = aimed.ensemble();
+  again.load_state(aimed.save_state());
+  again.train(8);
+  for (int m = 0; m < again.ensemble().members(); ++m)
+    for (const auto& b : again.packed())
+      EXPECT_GE(hard_votes(again.ensemble(), m, b, ws), b.train_cut) << "member " << m;
 }
 
 TEST(GammaAuto, SessionSettings) {

@@ -188,25 +188,27 @@ CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vect
                                   std::to_string(count[b]) + " of " + std::to_string(n[b]) + ", cap " + std::to_string(cap[b]));
     max_n = std::max(max_n, n[b]);
   }
-  std::vector<double> lchoose(static_cast<size_t>(max_n + 1) * (max_n + 1));
-  for (int m = 0; m <= max_n; ++m)
-    for (int k = 0; k <= m; ++k)
-      lchoose[static_cast<size_t>(m) * (max_n + 1) + k] = std::lgamma(m + 1.0) - std::lgamma(k + 1.0) - std::lgamma(m - k + 1.0);
+  std::vector<double> lfact(static_cast<size_t>(max_n + 1), 0.0);  // log k!
+  for (int k = 1; k <= max_n; ++k) lfact[k] = lfact[k - 1] + std::log(static_cast<double>(k));
   const double kNegInf = -std::numeric_limits<double>::infinity();
+  bool informative = false;  // a batch whose cap is 0 says nothing (every count is "at least 0")
+  for (size_t b = 0; b < n.size(); ++b) informative = informative || cap[b] > 0;
+  if (!informative) return {};
   auto loglik = [&](double p) {
     const double lp = std::log(p), lq = std::log1p(-p);
     double l = 0;
     for (size_t b = 0; b < n.size(); ++b) {
+      if (cap[b] <= 0) continue;
       const int m = n[b];
       auto lpmf = [&](int k) {
         if (p == 0) return k == 0 ? 0.0 : kNegInf;
-        return lchoose[static_cast<size_t>(m) * (max_n + 1) + k] + k * lp + (m - k) * lq;
+        return lfact[m] - lfact[k] - lfact[m - k] + k * lp + (m - k) * lq;
       };
       if (count[b] < cap[b]) {
         l += lpmf(count[b]);
-      } else {  // at least cap[b]: log sum_{k >= cap} pmf(k)
+      } else {  // at least max(cap, count): log sum_{k >= that} pmf(k)
         double s = 0;
-        for (int k = std::min(cap[b], m); k <= m; ++k) s += std::exp(lpmf(k));
+        for (int k = std::min(std::max(cap[b], count[b]), m); k <= m; ++k) s += std::exp(lpmf(k));
         l += s > 0 ? std::log(s) : kNegInf;
       }
       if (l == kNegInf) return l;
@@ -223,7 +225,7 @@ CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vect
   while (up + 1 < kGrid && 2.0 * (l[best] - l[up + 1]) <= z * z) ++up;
   CensoredFit f;
   f.rate = static_cast<double>(best) / kGrid;
-  f.upper = up + 1 == kGrid ? 1.0 : static_cast<double>(up) / kGrid;
+  f.upper = std::min(1.0, static_cast<double>(up + 1) / kGrid);  // the first grid share outside the bound
   return f;
 }
 
@@ -316,15 +318,13 @@ void HsbcLearner::load_state(const std::string& bytes) {
     v = std::strtod(text.c_str(), &end);
     return !text.empty() && *end == '\0' && v >= 0 && v <= 1;
   };
-  if (!(is >> tag))
-    throw std::runtime_error("hsbc: the gamma auto state is empty");
-  if (tag != want)
+  is >> tag;
+  if (tag != want && (tag == "gamma_auto" || tag == "gamma_auto_censored"))
     throw std::runtime_error("hsbc: the gamma auto state is of hsbc.auto_estimate " +
-                             std::string(tag == "gamma_auto_censored" ? "censored" : tag == "gamma_auto" ? "mean" : "'" + tag + "'") +
-                             "; this session's is " + s_.auto_estimate);
+                             std::string(tag == "gamma_auto" ? "mean" : "censored") + "; this session's is " + s_.auto_estimate);
   CensoredFit fit;
   std::string rtext, utext;
-  if (!(is >> e.labels >> e.contradicted >> qtext) || e.labels < 0 || e.contradicted < 0 || e.contradicted > e.labels ||
+  if (tag != want || !(is >> e.labels >> e.contradicted >> qtext) || e.labels < 0 || e.contradicted < 0 || e.contradicted > e.labels ||
       !hex(qtext, e.batch_quantile) ||
       (censored && !(is >> rtext >> utext && hex(rtext, fit.rate) && hex(utext, fit.upper) && fit.rate <= fit.upper)))
     throw std::runtime_error("hsbc: the gamma auto state is malformed (no '" + want + " LABELS CONTRADICTED QUANTILE" +
@@ -344,7 +344,6 @@ void HsbcLearner::load_state(const std::string& bytes) {
                              " members of input " + std::to_string(p.input_dim()) + "; this session's has " +
                              std::to_string(now.members()) + " of input " + std::to_string(now.input_dim()));
   probe_->mutable_ensemble() = std::move(p);
-  probe_->trained_batches_ = static_cast<int>(probe_->packed_.size());
   set_estimate(e.labels, e.contradicted, e.batch_quantile, censored ? &fit : nullptr);
 }
 

@@ -95,9 +95,10 @@ struct NoiseEstimate {
 /// The one-sided Wilson score upper bound of a binomial rate k / n at the standard normal quantile z (1 for n = 0).
 double wilson_upper(int k, int n, double z);
 /// The censored binomial fit (`hsbc.auto_estimate: censored`): batch b shows count[b] contradicted labels of n[b];
-/// a count >= cap[b] (the labels its members were allowed to contradict) counts as "at least cap[b]". Returns the
-/// maximum-likelihood share (on a grid of 1/4000) and the largest share within the one-sided likelihood-ratio
-/// bound at z (2 (l(rate) - l(upper)) <= z^2); {1, 1} with no batch.
+/// a count >= cap[b] (the labels its members were allowed to contradict) counts as "at least max(cap[b], count[b])"
+/// (a batch with cap 0 says nothing). Returns the maximum-likelihood share (on a grid of 1/4000) and the first grid
+/// share beyond the one-sided likelihood-ratio bound at z (2 (l(rate) - l(upper)) > z^2), at most 1; {1, 1} with no
+/// batch that says something.
 struct CensoredFit {
   double rate = 1.0, upper = 1.0;
 };
