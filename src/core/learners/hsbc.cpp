@@ -517,30 +517,34 @@ UpdateStats HsbcLearner::update(int round) {
     if (probe_) probe_->update(round);  // the probe learns every label so far
     const HsbcLearner& judge = probe_ ? *probe_.get() : *this;
     const std::vector<float> margin = judge.label_margins();
+    // each stored batch's count of contradicted labels (margins are in batch order; a tie contradicts)
+    std::vector<int> against_in;
+    size_t at = 0;
+    for (const auto& b : judge.packed_) {
+      int c = 0;
+      for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
+      against_in.push_back(c);
+    }
+    std::vector<double> shares;
     if (s_.auto_estimate == "censored") {
-      // each batch the judge was trained on: its count of contradicted labels, censored at the labels its members
-      // were allowed to contradict (its cut as that training left it); a newer batch is judged from the next round
+      // each batch the judge was trained on: its count, censored at the labels its members were trained to
+      // contradict at most (its cut as that training left it); a newer batch is judged from the next round
       std::vector<int> count, pairs, cap;
-      std::vector<double> shares;
       int labels = 0, against = 0;
-      size_t at = 0;
-      for (int k = 0; k < static_cast<int>(judge.packed_.size()); ++k) {
+      for (int k = 0; k < judge.trained_batches_; ++k) {
         const PackedBatch& b = judge.packed_[k];
-        int c = 0;
-        for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
-        if (k >= judge.trained_batches_) continue;
-        count.push_back(c);
+        count.push_back(against_in[k]);
         pairs.push_back(b.pairs());
         cap.push_back(b.pairs() - b.train_cut);
-        shares.push_back(static_cast<double>(c) / b.pairs());
+        shares.push_back(static_cast<double>(against_in[k]) / b.pairs());
         labels += b.pairs();
-        against += c;
+        against += against_in[k];
       }
       const CensoredFit fit = censored_binomial_fit(count, pairs, cap, s_.auto_z);
       set_estimate(labels, against, upper_quantile(shares, s_.auto_quantile), &fit);
     } else {
       // the labels of the pairs the probe (or, without one, this ensemble as the last round left it) orders most
-      // clearly (ties broken by label order); a tie contradicts
+      // clearly (ties broken by label order)
       const int n = static_cast<int>(margin.size());
       std::vector<int> order(n);
       for (int i = 0; i < n; ++i) order[i] = i;
@@ -548,14 +552,8 @@ UpdateStats HsbcLearner::update(int round) {
       const int counted = n == 0 ? 0 : std::max(1, static_cast<int>(std::ceil(s_.auto_share * n - 1e-9)));
       int against = 0;
       for (int i = 0; i < counted; ++i) against += margin[order[i]] <= 0 ? 1 : 0;
-      // every stored batch's share of contradicted labels (margins are in batch order), and their auto_quantile
-      std::vector<double> shares;
-      size_t at = 0;
-      for (const auto& b : judge.packed_) {
-        int c = 0;
-        for (int j = 0; j < b.pairs(); ++j) c += margin[at++] <= 0 ? 1 : 0;
-        shares.push_back(static_cast<double>(c) / b.pairs());
-      }
+      for (size_t k = 0; k < against_in.size(); ++k)
+        shares.push_back(static_cast<double>(against_in[k]) / judge.packed_[k].pairs());
       set_estimate(counted, against, upper_quantile(shares, s_.auto_quantile));
     }
     probe_seconds = seconds_since(t0);
