@@ -70,6 +70,28 @@ std::vector<float> all_params(const RewardEnsemble& e) {
   for (int m = 0; m < e.members(); ++m) p.insert(p.end(), e.params(m), e.params(m) + e.num_params());
   return p;
 }
+
+// What a checkpoint restores: a learner of the same settings and seed, given a's first `stored` batches, a's
+// ensemble and a's state.
+HsbcLearner restored(const HsbcLearner& a, const HsbcSettings& s, uint64_t seed,
+                     const std::vector<std::vector<LabeledQuery>>& batches, int stored) {
+  HsbcLearner b(kD, s, seed, nullptr);
+  for (int k = 0; k < stored; ++k) b.add_batch(batches[k]);
+  b.mutable_ensemble() = a.ensemble();
+  b.load_state(a.save_state());
+  return b;
+}
+
+// One more round on both learners: the same parameters, bit for bit, and the same state.
+void expect_next_round_equal(HsbcLearner& a, HsbcLearner& b, const std::vector<LabeledQuery>& next, int round) {
+  a.add_batch(next);
+  b.add_batch(next);
+  a.update(round);
+  b.update(round);
+  const auto pa = all_params(a.ensemble()), pb = all_params(b.ensemble());
+  EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
+  EXPECT_EQ(b.save_state(), a.save_state());
+}
 }  // namespace
 
 TEST(GammaAuto, WilsonBoundAndAllowance) {
@@ -308,20 +330,11 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
     a.add_batch(batches[k]);
     a.update(k);
   }
-  HsbcLearner b(kD, auto_settings(4), 9, nullptr);
-  for (int k = 0; k < 5; ++k) b.add_batch(batches[k]);
-  b.mutable_ensemble() = a.ensemble();
-  b.load_state(a.save_state());
+  HsbcLearner b = restored(a, auto_settings(4), 9, batches, 5);
   EXPECT_EQ(b.save_state(), a.save_state());
   EXPECT_EQ(b.noise_estimate().contradicted, a.noise_estimate().contradicted);
   for (size_t k = 0; k < a.packed().size(); ++k) EXPECT_EQ(b.packed()[k].cut, a.packed()[k].cut);
-  a.add_batch(batches[5]);
-  b.add_batch(batches[5]);
-  a.update(5);
-  b.update(5);
-  const auto pa = all_params(a.ensemble()), pb = all_params(b.ensemble());
-  EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
-  EXPECT_EQ(b.save_state(), a.save_state());
+  expect_next_round_equal(a, b, batches[5], 5);
 
   for (const std::string& bad : {std::string("xyz"), std::string("gamma_auto 10 11 0x0p+0\n"),
                                 std::string("gamma_auto 10 2\n"), std::string("gamma_auto 10 2 1.5\n")}) {
@@ -381,20 +394,11 @@ TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
     }
   }
   EXPECT_NEAR(a.noise_estimate().rate, 0.2, 0.07);
-  HsbcLearner b(kD, s, 9, nullptr);
-  for (int k = 0; k < 15; ++k) b.add_batch(batches[k]);
-  b.mutable_ensemble() = a.ensemble();
-  b.load_state(a.save_state());
+  HsbcLearner b = restored(a, s, 9, batches, 15);
   EXPECT_EQ(b.save_state(), a.save_state());
   EXPECT_EQ(b.noise_estimate().rate, a.noise_estimate().rate);
   EXPECT_EQ(b.noise_estimate().upper, a.noise_estimate().upper);
-  a.add_batch(batches[15]);
-  b.add_batch(batches[15]);
-  a.update(15);
-  b.update(15);
-  const auto pa = all_params(a.ensemble()), pb = all_params(b.ensemble());
-  EXPECT_EQ(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(float)), 0);
-  EXPECT_EQ(b.save_state(), a.save_state());
+  expect_next_round_equal(a, b, batches[15], 15);
   HsbcLearner mean(kD, auto_settings(), 9, nullptr);
   for (int k = 0; k < 16; ++k) mean.add_batch(batches[k]);
   try {
