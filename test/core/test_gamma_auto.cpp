@@ -46,6 +46,15 @@ std::vector<LabeledQuery> batch(int n, int flipped, Rng& rng, int64_t& id) {
   return b;
 }
 
+// `count` batches of 10 labels, `flipped` of each false, from one seeded stream.
+std::vector<std::vector<LabeledQuery>> batches_of(int count, int flipped, uint64_t seed) {
+  std::vector<std::vector<LabeledQuery>> out;
+  Rng rng(seed);
+  int64_t id = 0;
+  for (int k = 0; k < count; ++k) out.push_back(batch(10, flipped, rng, id));
+  return out;
+}
+
 HsbcSettings auto_settings(int probe_members = 0) {
   HsbcSettings s;
   s.members = 4;
@@ -141,6 +150,30 @@ TEST(GammaAuto, CensoredBinomialFitRecoversTheShareBelowTheAllowance) {
   EXPECT_EQ(censored_binomial_fit({0, 0}, {10, 10}, {1, 1}, 1.645).rate, 0.0);
   EXPECT_THROW(censored_binomial_fit({11}, {10}, {2}, 1.645), std::invalid_argument);
   EXPECT_THROW(censored_binomial_fit({1, 1}, {10}, {2}, 1.645), std::invalid_argument);
+}
+
+TEST(GammaAuto, CensoredFitWithAPrior) {
+  // no batch: the prior alone, its mode and a bound above it
+  const CensoredFit none = censored_binomial_fit({}, {}, {}, 1.645, 100, 0.25);
+  EXPECT_NEAR(none.rate, 0.25, 1.0 / 4000 + 1e-12);
+  EXPECT_GT(none.upper, 0.30);
+  EXPECT_LT(none.upper, 0.35);
+  // a prior worth 100 labels at 0.25 and 100 labels with no false one: the Beta posterior's mode, 25 / 200
+  const CensoredFit half = censored_binomial_fit(std::vector<int>(10, 0), std::vector<int>(10, 10), std::vector<int>(10, 5),
+                                                 1.645, 100, 0.25);
+  EXPECT_NEAR(half.rate, 0.125, 1.0 / 4000 + 1e-12);
+  const CensoredFit without = censored_binomial_fit(std::vector<int>(10, 0), std::vector<int>(10, 10),
+                                                    std::vector<int>(10, 5), 1.645);
+  EXPECT_EQ(without.rate, 0.0);
+  EXPECT_LT(without.upper, half.rate) << "without the prior, 100 clean labels bound the share below the prior's pull";
+  // many batches outweigh it
+  const CensoredFit many = censored_binomial_fit(std::vector<int>(400, 1), std::vector<int>(400, 10),
+                                                 std::vector<int>(400, 5), 1.645, 100, 0.25);
+  EXPECT_NEAR(many.rate, (25.0 + 400) / (100 + 4000), 1.0 / 4000 + 1e-12);
+  // a cap-0 batch says nothing, the prior still does
+  EXPECT_NEAR(censored_binomial_fit({3}, {10}, {0}, 1.645, 100, 0.25).rate, 0.25, 1.0 / 4000 + 1e-12);
+  EXPECT_THROW(censored_binomial_fit({}, {}, {}, 1.645, 100, 0.0), std::invalid_argument);
+  EXPECT_THROW(censored_binomial_fit({}, {}, {}, 1.645, -1, 0.25), std::invalid_argument);
 }
 
 TEST(GammaAuto, BinomialQuantile) {
@@ -370,10 +403,7 @@ TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
 // auto_spread binomial covers the quantile of a batch erring at the estimated rate; auto_train estimate trains toward
 // the point estimate's cut, never looser than the filter's.
 TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
-  std::vector<std::vector<LabeledQuery>> batches;
-  Rng rng(6);
-  int64_t id = 0;
-  for (int k = 0; k < 16; ++k) batches.push_back(batch(10, 2, rng, id));
+  const auto batches = batches_of(16, 2, 6);
   HsbcSettings s = auto_settings();
   s.auto_estimate = "censored";
   s.auto_spread = "binomial";
@@ -419,6 +449,30 @@ TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
   f.add_batch(batches[0]);
   f.update(0);
   EXPECT_EQ(f.packed()[0].train_cut, f.packed()[0].cut);
+}
+
+// The prior decides the first cuts: without it, a censored estimate with nothing trained yet allows the cap (half a
+// batch); with it, the prior's bound.
+TEST(GammaAuto, APriorSetsTheFirstCuts) {
+  const auto batches = batches_of(3, 0, 4);
+  HsbcSettings s = auto_settings();
+  s.auto_estimate = "censored";
+  HsbcLearner plain(kD, s, 5, nullptr);
+  s.auto_prior_labels = 100;
+  HsbcLearner prior(kD, s, 5, nullptr);
+  for (int k = 0; k < 3; ++k) {
+    plain.add_batch(batches[k]);
+    prior.add_batch(batches[k]);
+    plain.update(k);
+    prior.update(k);
+    if (k == 0) {
+      EXPECT_EQ(plain.allowed_misfits(10), 5) << "nothing trained, no prior: the cap";
+      const CensoredFit alone = censored_binomial_fit({}, {}, {}, 1.645, 100, 0.25);
+      EXPECT_EQ(prior.allowed_misfits(10), auto_allowed_misfits(alone.upper, 10));
+      EXPECT_EQ(prior.allowed_misfits(10), 4);
+    }
+    EXPECT_NEAR(prior.noise_estimate().rate, 0.25 * 100 / (100 + 10.0 * k), 0.02) << "round " << k;
+  }
 }
 
 // auto_train estimate: the trainers aim at train_cut, tighter than the filter's cut, so members train longer and
@@ -468,7 +522,8 @@ TEST(GammaAuto, SessionSettings) {
                                 "hsbc.auto_z=-1", "hsbc.auto_max_gamma=0", "hsbc.auto_max_gamma=1",
                                 "hsbc.auto_max_gamma=-0.1", "hsbc.auto_full_training=1",
                                 "hsbc.auto_full_training=-0.1", "hsbc.auto_estimate=median",
-                                "hsbc.auto_spread=none", "hsbc.auto_train=both"}) {
+                                "hsbc.auto_spread=none", "hsbc.auto_train=both", "hsbc.auto_prior_labels=-1",
+                                "hsbc.auto_prior_labels=100", "hsbc.auto_prior_rate=0", "hsbc.auto_prior_rate=1"}) {
     try {
       load_session(cd + "/session.yaml", {bad}, cd).validate();
       ADD_FAILURE() << "accepted: " << bad;

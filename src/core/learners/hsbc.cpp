@@ -47,6 +47,8 @@ void HsbcSettings::bind(LearnerParams& p) {
       .add("auto_gamma", auto_gamma, "gamma auto: the probe's gamma (auto_members > 0)")
       .add("auto_z", auto_z, "gamma auto: normal quantile of the one-sided upper bound of the estimated share (1.645: 95 %)")
       .add("auto_estimate", auto_estimate, "gamma auto: mean (the share of contradicted labels) | censored (a binomial fit to the trained batches' counts, a count at its batch's allowance read as 'at least')")
+      .add("auto_prior_labels", auto_prior_labels, "gamma auto, censored: the weight in labels of a prior on the share of false labels (0: none)")
+      .add("auto_prior_rate", auto_prior_rate, "gamma auto, censored: the prior's share of false labels")
       .add("auto_spread", auto_spread, "gamma auto: batches (the auto_quantile of the stored batches' shares) | binomial (that of a batch whose labels each err at the estimated rate)")
       .add("auto_train", auto_train, "gamma auto: bound (members train toward the filter's cut) | estimate (toward the point estimate's tighter cut; the filter keeps the bound's)")
       .add("auto_share", auto_share, "gamma auto: the part of the labels counted, those the reward orders most clearly")
@@ -80,6 +82,10 @@ void HsbcSettings::validate() const {
   if (!(auto_z >= 0 && auto_z <= 10)) bad("hsbc.auto_z", "must be in [0, 10]");
   if (auto_estimate != "mean" && auto_estimate != "censored")
     bad("hsbc.auto_estimate", "unknown estimate '" + auto_estimate + "' (mean, censored)");
+  if (auto_prior_labels < 0) bad("hsbc.auto_prior_labels", "must be >= 0");
+  if (auto_prior_labels > 0 && auto_estimate != "censored")
+    bad("hsbc.auto_prior_labels", "needs auto_estimate censored (the mean estimate takes no prior)");
+  if (!(auto_prior_rate > 0 && auto_prior_rate < 1)) bad("hsbc.auto_prior_rate", "must be in (0, 1)");
   if (auto_spread != "batches" && auto_spread != "binomial")
     bad("hsbc.auto_spread", "unknown spread '" + auto_spread + "' (batches, binomial)");
   if (auto_train != "bound" && auto_train != "estimate")
@@ -176,10 +182,13 @@ double wilson_upper(int k, int n, double z) {
 }
 
 CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
-                                  double z) {
+                                  double z, double prior_labels, double prior_rate) {
   if (count.size() != n.size() || cap.size() != n.size())
     throw std::invalid_argument("censored_binomial_fit: count, n and cap differ in size");
-  if (count.empty()) return {};
+  if (!(prior_labels >= 0) || (prior_labels > 0 && !(prior_rate > 0 && prior_rate < 1)))
+    throw std::invalid_argument("censored_binomial_fit: the prior needs labels >= 0 and a rate in (0, 1)");
+  const bool prior = prior_labels > 0;
+  if (count.empty() && !prior) return {};
   constexpr int kGrid = 4000;  // shares i / kGrid, i in [0, kGrid)
   int max_n = 0;
   for (size_t b = 0; b < n.size(); ++b) {
@@ -193,10 +202,11 @@ CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vect
   const double kNegInf = -std::numeric_limits<double>::infinity();
   bool informative = false;  // a batch whose cap is 0 says nothing (every count is "at least 0")
   for (size_t b = 0; b < n.size(); ++b) informative = informative || cap[b] > 0;
-  if (!informative) return {};
+  if (!informative && !prior) return {};
   auto loglik = [&](double p) {
     const double lp = std::log(p), lq = std::log1p(-p);
-    double l = 0;
+    double l = prior ? prior_labels * (prior_rate * lp + (1 - prior_rate) * lq) : 0.0;
+    if (l == kNegInf) return l;
     for (size_t b = 0; b < n.size(); ++b) {
       if (cap[b] <= 0) continue;
       const int m = n[b];
@@ -540,7 +550,7 @@ UpdateStats HsbcLearner::update(int round) {
         labels += b.pairs();
         against += against_in[k];
       }
-      const CensoredFit fit = censored_binomial_fit(count, pairs, cap, s_.auto_z);
+      const CensoredFit fit = censored_binomial_fit(count, pairs, cap, s_.auto_z, s_.auto_prior_labels, s_.auto_prior_rate);
       set_estimate(labels, against, upper_quantile(shares, s_.auto_quantile), &fit);
     } else {
       // the labels of the pairs the probe (or, without one, this ensemble as the last round left it) orders most

@@ -26,6 +26,11 @@ struct HsbcSettings : LearnerSettings {
   /// a count at the batch's allowance only says "at least that many" (members trained to meet a cut may fit the
   /// false labels beyond it, so such a count hides how many there are).
   std::string auto_estimate = "mean";
+  /// censored only: a prior on the share, worth auto_prior_labels labels of which auto_prior_rate are false (a Beta
+  /// prior in the fit and its bound), so that the first rounds, whose few trained labels the members may fit
+  /// whether false or not, are cut as if that share were false; 0 labels: no prior.
+  int auto_prior_labels = 0;
+  double auto_prior_rate = 0.25;
   double auto_share = 1.0;      // the part of the labels counted: those whose pairs the reward orders most clearly
   double auto_quantile = 0.9;   // the allowance covers this quantile of the batches' shares of contradicted labels
                                 // (1: the worst stored batch)
@@ -98,12 +103,13 @@ double wilson_upper(int k, int n, double z);
 /// a count >= cap[b] (the labels its members were allowed to contradict) counts as "at least max(cap[b], count[b])"
 /// (a batch with cap 0 says nothing). Returns the maximum-likelihood share (on a grid of 1/4000) and the first grid
 /// share beyond the one-sided likelihood-ratio bound at z (2 (l(rate) - l(upper)) > z^2), at most 1; {1, 1} with no
-/// batch that says something.
+/// batch that says something. A prior worth prior_labels labels of which prior_rate are false adds
+/// prior_rate prior_labels log(p) + (1 - prior_rate) prior_labels log(1 - p) to the log-likelihood (0 labels: none).
 struct CensoredFit {
   double rate = 1.0, upper = 1.0;
 };
 CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
-                                  double z);
+                                  double z, double prior_labels = 0, double prior_rate = 0);
 /// The smallest k with P(Binomial(n, p) <= k) >= q (0 for q <= 0 or p <= 0).
 int binomial_quantile(int n, double p, double q);
 /// The labels of a batch of n a member may contradict under gamma auto by the mean: floor(upper n) + 1 (the
