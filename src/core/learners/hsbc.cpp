@@ -181,6 +181,15 @@ double wilson_upper(int k, int n, double z) {
   return std::min(1.0, (centre + half) / (1.0 + z2 / n));
 }
 
+namespace {
+// log k! for k = 0..n
+std::vector<double> log_factorials(int n) {
+  std::vector<double> lf(static_cast<size_t>(std::max(n, 0) + 1), 0.0);
+  for (int k = 1; k <= n; ++k) lf[k] = lf[k - 1] + std::log(static_cast<double>(k));
+  return lf;
+}
+}  // namespace
+
 CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
                                   double z, double prior_labels, double prior_rate) {
   if (count.size() != n.size() || cap.size() != n.size())
@@ -197,8 +206,7 @@ CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vect
                                   std::to_string(count[b]) + " of " + std::to_string(n[b]) + ", cap " + std::to_string(cap[b]));
     max_n = std::max(max_n, n[b]);
   }
-  std::vector<double> lfact(static_cast<size_t>(max_n + 1), 0.0);  // log k!
-  for (int k = 1; k <= max_n; ++k) lfact[k] = lfact[k - 1] + std::log(static_cast<double>(k));
+  const std::vector<double> lfact = log_factorials(max_n);
   const double kNegInf = -std::numeric_limits<double>::infinity();
   bool informative = false;  // a batch whose cap is 0 says nothing (every count is "at least 0")
   for (size_t b = 0; b < n.size(); ++b) informative = informative || cap[b] > 0;
@@ -252,10 +260,10 @@ double upper_quantile(std::vector<double> shares, double q) {
 int binomial_quantile(int n, double p, double q) {
   if (q <= 0 || p <= 0) return 0;
   if (p >= 1) return n;
+  const std::vector<double> lfact = log_factorials(n);
   double cdf = 0;
   for (int k = 0; k < n; ++k) {
-    cdf += std::exp(std::lgamma(n + 1.0) - std::lgamma(k + 1.0) - std::lgamma(n - k + 1.0) + k * std::log(p) +
-                    (n - k) * std::log1p(-p));
+    cdf += std::exp(lfact[n] - lfact[k] - lfact[n - k] + k * std::log(p) + (n - k) * std::log1p(-p));
     if (cdf >= q - 1e-12) return k;
   }
   return n;
