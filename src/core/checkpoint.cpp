@@ -263,6 +263,10 @@ bool is_evaluation_setting(const std::string& key) {
          key == "eval_oracle";
 }
 
+bool resume_may_change(const std::string& key) {
+  return key == "threads" || key == "output_dir" || key == "eval_clip" || is_evaluation_setting(key);
+}
+
 std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now,
                              bool rounds_may_differ) {
   std::string diff, eval_diff;

@@ -48,7 +48,7 @@ std::string resume_relevant_args(const std::string& learner_args) {
     const std::string key = line.substr(0, line.find('='));
     const std::string task_key = "task_overrides.";
     const std::string setting = key.rfind(task_key, 0) == 0 ? "task." + key.substr(task_key.size()) : key;
-    if (key == "threads" || key == "output_dir" || hsbc::is_evaluation_setting(setting)) continue;
+    if (hsbc::resume_may_change(setting)) continue;
     out += line + "\n";
   }
   return out;
@@ -123,7 +123,7 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       before << in.rdbuf();
       if (in && resume_relevant_args(before.str()) != resume_relevant_args(settings.str()))
         throw std::invalid_argument("~resume: the settings differ from the session's: start it again with the launch "
-                                    "arguments it was started with (task:=, teacher:=, args:=, ...; threads, the evaluation's settings and "
+                                    "arguments it was started with (task:=, teacher:=, args:=, ...; threads, eval_clip, the evaluation's settings and "
                                     "the directory's spelling may differ) and resume:=true; "
                                     "the session's (" + settings_path + "):\n" + before.str() + "now:\n" + settings.str());
     }

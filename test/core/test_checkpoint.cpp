@@ -534,3 +534,19 @@ TEST(Checkpoint, AFileWrittenAtomicallyReplacesTheOldOneWhole) {
     EXPECT_NE(std::string(e.what()).find(dir + "/missing/teacher.state.tmp"), std::string::npos) << e.what();
   }
 }
+
+// What a resume may change: the evaluation's settings, which a checkpoint holds and reports, and the settings a
+// checkpoint does not hold because they never change what is learnt (threads, output_dir, eval_clip); a ROS resume
+// without a checkpoint compares the rest of its arguments.
+TEST(Checkpoint, AResumeMayChangeTheEvaluationAndWhatCheckpointsDoNotHold) {
+  for (const std::string k : {"threads", "output_dir", "eval_clip", "eval_rollouts", "eval_oracle", "task.eval_length",
+                              "task.eval_mppi.samples"})
+    EXPECT_TRUE(resume_may_change(k)) << k;
+  for (const std::string k : {"seed", "rounds", "teacher", "gamma", "task.train_mppi.samples", "hsbc.max_steps", "eval_every"})
+    EXPECT_FALSE(resume_may_change(k)) << k;
+  const SessionConfig c = small(tmpdir("may_change"));
+  const Session s(c);
+  for (const auto& kv : checkpoint_settings(c, s.task()))
+    EXPECT_EQ(resume_may_change(kv.first), is_evaluation_setting(kv.first))
+        << kv.first << ": a setting the checkpoint holds may change on resume only if it is the evaluation's";
+}

@@ -369,13 +369,14 @@ TEST(LaunchDirectory, ANodeInRosHomeMovesToWhereRoslaunchRan) {
 }
 
 // A ROS session's resume compares its learner_args.txt with the new arguments, but for what a resume may change:
-// the thread count, the evaluation's settings and how the directory is named.
+// the thread count, the evaluation's settings, whether the evaluation is rendered (eval_clip) and how the directory
+// is named.
 TEST(LearnerArgs, AResumeMayChangeThreadsTheEvaluationAndTheDirectorysName) {
   const std::string was = "config /c/session.yaml\ntask=cartpole\nseed=7\nthreads=2\n"
                           "task_overrides.eval_mppi.samples=64\ntask_overrides.train_mppi.samples=32\noutput_dir=/tmp/s\n";
   EXPECT_EQ(resume_relevant_args(was), "config /c/session.yaml\ntask=cartpole\nseed=7\ntask_overrides.train_mppi.samples=32\n");
   EXPECT_EQ(resume_relevant_args(was),
-            resume_relevant_args("config /c/session.yaml\ntask=cartpole\nseed=7\nthreads=1\neval_rollouts=3\n"
+            resume_relevant_args("config /c/session.yaml\ntask=cartpole\nseed=7\nthreads=1\neval_rollouts=3\neval_clip=false\n"
                                  "task_overrides.eval_length=99\ntask_overrides.train_mppi.samples=32\noutput_dir=s\n"));
   for (const std::string now : {"config /c/session.yaml\ntask=cartpole\nseed=8\ntask_overrides.train_mppi.samples=32\n",
                                 "config /c/session.yaml\ntask=cartpole\nseed=7\ntask_overrides.train_mppi.samples=64\n",

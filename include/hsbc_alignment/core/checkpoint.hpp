@@ -73,6 +73,9 @@ Settings checkpoint_settings(const SessionConfig& c, const Task& task);
 /// evaluation never feeds back into learning, so they may differ on resume (a finished session resumed with other
 /// ones is evaluated again with them).
 bool is_evaluation_setting(const std::string& key);
+/// The session settings a resume may change: the evaluation's, and those a checkpoint does not hold because they
+/// never change what is learnt (threads, output_dir, eval_clip). Keys as in checkpoint_settings and session.yaml.
+bool resume_may_change(const std::string& key);
 /// Throws CheckpointError naming every setting that differs (and the build, if it differs), evaluation settings
 /// aside, and `rounds` too when rounds_may_differ (a resume that sets the session's length anew); returns the
 /// evaluation settings that differ ("key: was -> now; ..."), empty when none does.
