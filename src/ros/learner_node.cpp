@@ -115,8 +115,9 @@ LearnerNode::LearnerNode(ros::NodeHandle nh, ros::NodeHandle pnh) : nh_(nh), pnh
       throw std::invalid_argument("~resume: session_dir '" + cfg_.output_dir + "' holds no session to resume (no " +
                                   "checkpoint.bin, no rounds.csv): start it without resume:=true, or name the directory it "
                                   "ran in");
-    // With a checkpoint, Session::resume compares the settings it holds (all but threads and the evaluation's may not
-    // change); without one (killed in the first round) the arguments are all there is to compare.
+    // With a checkpoint, Session::resume compares the settings it holds (only the evaluation's may change); without
+    // one (killed in the first round) the arguments are all there is to compare, but for those a resume may change
+    // (hsbc::resume_may_change).
     if (resume && !hsbc::Session::has_checkpoint(cfg_.output_dir)) {
       std::ifstream in(settings_path);
       std::stringstream before;

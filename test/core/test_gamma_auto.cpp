@@ -174,6 +174,8 @@ TEST(GammaAuto, CensoredFitWithAPrior) {
   EXPECT_NEAR(censored_binomial_fit({3}, {10}, {0}, 1.645, 100, 0.25).rate, 0.25, 1.0 / 4000 + 1e-12);
   EXPECT_THROW(censored_binomial_fit({}, {}, {}, 1.645, 100, 0.0), std::invalid_argument);
   EXPECT_THROW(censored_binomial_fit({}, {}, {}, 1.645, -1, 0.25), std::invalid_argument);
+  EXPECT_THROW(censored_binomial_fit({}, {}, {}, 1.645, std::numeric_limits<double>::infinity(), 0.25),
+               std::invalid_argument);
 }
 
 TEST(GammaAuto, BinomialQuantile) {
@@ -454,7 +456,7 @@ TEST(GammaAuto, VariantsCutAsTheySayAndComeBackExactly) {
 // The prior decides the first cuts: without it, a censored estimate with nothing trained yet allows the cap (half a
 // batch); with it, the prior's bound.
 TEST(GammaAuto, APriorSetsTheFirstCuts) {
-  const auto batches = batches_of(3, 0, 4);
+  const auto batches = batches_of(4, 0, 4);
   HsbcSettings s = auto_settings();
   s.auto_estimate = "censored";
   HsbcLearner plain(kD, s, 5, nullptr);
@@ -473,6 +475,10 @@ TEST(GammaAuto, APriorSetsTheFirstCuts) {
     }
     EXPECT_NEAR(prior.noise_estimate().rate, 0.25 * 100 / (100 + 10.0 * k), 0.02) << "round " << k;
   }
+  // a checkpoint brings the estimate back: the next round is the same bit for bit
+  HsbcLearner back = restored(prior, s, 5, batches, 3);
+  EXPECT_EQ(back.save_state(), prior.save_state());
+  expect_next_round_equal(prior, back, batches[3], 3);
 }
 
 // auto_train estimate: the trainers aim at train_cut, tighter than the filter's cut, so members train longer and
@@ -518,6 +524,10 @@ TEST(GammaAuto, SessionSettings) {
   EXPECT_TRUE(c.gamma_auto);
   EXPECT_TRUE(c.learner_context().gamma_auto);
   EXPECT_FALSE(load_session(cd + "/session.yaml", {"gamma=0.4"}, cd).gamma_auto);
+  const SessionConfig prior = load_session(
+      cd + "/session.yaml", {"gamma=auto", "hsbc.auto_estimate=censored", "hsbc.auto_prior_labels=100", "hsbc.auto_prior_rate=0.2"}, cd);
+  prior.validate();
+  EXPECT_EQ(prior.method_params().at("auto_prior_labels"), "100");
   for (const std::string bad : {"gamma=automatic", "gamma=1.5", "hsbc.auto_gamma=1", "hsbc.auto_members=1",
                                 "hsbc.auto_z=-1", "hsbc.auto_max_gamma=0", "hsbc.auto_max_gamma=1",
                                 "hsbc.auto_max_gamma=-0.1", "hsbc.auto_full_training=1",

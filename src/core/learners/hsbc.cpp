@@ -84,7 +84,7 @@ void HsbcSettings::validate() const {
     bad("hsbc.auto_estimate", "unknown estimate '" + auto_estimate + "' (mean, censored)");
   if (auto_prior_labels < 0) bad("hsbc.auto_prior_labels", "must be >= 0");
   if (auto_prior_labels > 0 && auto_estimate != "censored")
-    bad("hsbc.auto_prior_labels", "needs auto_estimate censored (the mean estimate takes no prior)");
+    bad("hsbc.auto_prior_labels", "needs hsbc.auto_estimate censored (the mean estimate takes no prior)");
   if (!(auto_prior_rate > 0 && auto_prior_rate < 1)) bad("hsbc.auto_prior_rate", "must be in (0, 1)");
   if (auto_spread != "batches" && auto_spread != "binomial")
     bad("hsbc.auto_spread", "unknown spread '" + auto_spread + "' (batches, binomial)");
@@ -194,7 +194,7 @@ CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vect
                                   double z, double prior_labels, double prior_rate) {
   if (count.size() != n.size() || cap.size() != n.size())
     throw std::invalid_argument("censored_binomial_fit: count, n and cap differ in size");
-  if (!(prior_labels >= 0) || (prior_labels > 0 && !(prior_rate > 0 && prior_rate < 1)))
+  if (!(prior_labels >= 0 && std::isfinite(prior_labels)) || (prior_labels > 0 && !(prior_rate > 0 && prior_rate < 1)))
     throw std::invalid_argument("censored_binomial_fit: the prior needs labels >= 0 and a rate in (0, 1)");
   const bool prior = prior_labels > 0;
   if (count.empty() && !prior) return {};

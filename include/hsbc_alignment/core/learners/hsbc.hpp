@@ -101,15 +101,17 @@ struct NoiseEstimate {
 double wilson_upper(int k, int n, double z);
 /// The censored binomial fit (`hsbc.auto_estimate: censored`): batch b shows count[b] contradicted labels of n[b];
 /// a count >= cap[b] (the labels its members were allowed to contradict) counts as "at least max(cap[b], count[b])"
-/// (a batch with cap 0 says nothing). Returns the maximum-likelihood share (on a grid of 1/4000) and the first grid
-/// share beyond the one-sided likelihood-ratio bound at z (2 (l(rate) - l(upper)) > z^2), at most 1; {1, 1} with no
-/// batch that says something. A prior worth prior_labels labels of which prior_rate are false adds
-/// prior_rate prior_labels log(p) + (1 - prior_rate) prior_labels log(1 - p) to the log-likelihood (0 labels: none).
+/// (a batch with cap 0 says nothing). A prior worth prior_labels labels of which prior_rate are false adds
+/// prior_rate prior_labels log(p) + (1 - prior_rate) prior_labels log(1 - p) to the log-likelihood (0 labels: none;
+/// a Beta(prior_rate L + 1, (1 - prior_rate) L + 1) prior). Returns the share that maximises it (the maximum-likelihood
+/// share, or with a prior the posterior mode; on a grid of 1/4000) and the first grid share beyond the one-sided
+/// likelihood-ratio bound at z (2 (l(rate) - l(upper)) > z^2), at most 1; {1, 1} with neither a batch that says
+/// something nor a prior.
 struct CensoredFit {
   double rate = 1.0, upper = 1.0;
 };
 CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
-                                  double z, double prior_labels = 0, double prior_rate = 0);
+                                  double z, double prior_labels = 0, double prior_rate = 0.25);
 /// The smallest k with P(Binomial(n, p) <= k) >= q (0 for q <= 0 or p <= 0).
 int binomial_quantile(int n, double p, double q);
 /// The labels of a batch of n a member may contradict under gamma auto by the mean: floor(upper n) + 1 (the
