@@ -270,6 +270,7 @@ bool resume_may_change(const std::string& key) {
 std::string check_compatible(const SessionCheckpoint& c, const Settings& now, const std::string& build_now,
                              bool rounds_may_differ) {
   std::string diff, eval_diff;
+  bool other_keys = false;  // a setting one side has and the other lacks: another version of the code wrote it
   auto find = [](const Settings& s, const std::string& k) -> const std::string* {
     for (const auto& kv : s)
       if (kv.first == k) return &kv.second;
@@ -278,7 +279,7 @@ std::string check_compatible(const SessionCheckpoint& c, const Settings& now, co
   for (const auto& kv : now) {
     const std::string* was = find(c.settings, kv.first);
     if (!was)
-      diff += "; " + kv.first + ": not in the checkpoint, " + kv.second + " now";
+      diff += "; " + kv.first + ": not in the checkpoint, " + kv.second + " now", other_keys = true;
     else if (kv.first == "rounds" && rounds_may_differ)
       continue;  // the session's length is set anew (Session::resume's rounds)
     else if (*was != kv.second && is_evaluation_setting(kv.first))
@@ -288,8 +289,13 @@ std::string check_compatible(const SessionCheckpoint& c, const Settings& now, co
               (kv.first == "rounds" ? ": resume_rounds=N sets a session's length anew" : "");
   }
   for (const auto& kv : c.settings)
-    if (!find(now, kv.first)) diff += "; " + kv.first + ": " + kv.second + " in the checkpoint, unknown now";
-  if (!diff.empty()) refuse("a checkpoint of other settings (" + diff.substr(2) + ")");
+    if (!find(now, kv.first))
+      diff += "; " + kv.first + ": " + kv.second + " in the checkpoint, unknown now", other_keys = true;
+  if (!diff.empty())
+    refuse("a checkpoint of other settings (" + diff.substr(2) + ")" +
+           (other_keys ? ": settings that only one of them knows, so another version of hsbc_alignment wrote it; "
+                         "resume it with the build that started the session"
+                       : ""));
   if (c.build != build_now) refuse("a checkpoint of another build (" + c.build + "; this build: " + build_now + ")");
   return eval_diff.empty() ? eval_diff : eval_diff.substr(2);
 }

@@ -196,6 +196,16 @@ TEST(Checkpoint, OtherSettingsVersionsAndBuildsAreRefusedWithTheReason) {
   ck.build = "compiler 1.0; simd none";
   spit(path, encode_checkpoint(ck));
   expect_refused(c, "another build (compiler 1.0; simd none; this build: " + checkpoint_build() + ")", "another build");
+  // another version of the code: a setting it did not have yet, one it no longer has
+  ck = decode_checkpoint(good.data(), good.size());
+  ASSERT_EQ(ck.settings.back().first.rfind("hsbc.", 0), 0u) << ck.settings.back().first;
+  const std::string newer = ck.settings.back().first;
+  ck.settings.back().first = "hsbc.retired_knob";
+  spit(path, encode_checkpoint(ck));
+  expect_refused(c, newer + ": not in the checkpoint", "a setting added since");
+  expect_refused(c, "hsbc.retired_knob: " + ck.settings.back().second + " in the checkpoint, unknown now", "a setting retired");
+  expect_refused(c, "another version of hsbc_alignment wrote it; resume it with the build that started the session",
+                 "the hint");
 
   spit(path, good);
   auto s = Session::resume(c);  // and the good one is taken
