@@ -188,6 +188,10 @@ std::vector<double> log_factorials(int n) {
   for (int k = 1; k <= n; ++k) lf[k] = lf[k - 1] + std::log(static_cast<double>(k));
   return lf;
 }
+// log P(Binomial(n, p) = k) from log k! (lfact), lp = log p and lq = log(1 - p)
+double log_binomial_pmf(const std::vector<double>& lfact, int n, int k, double lp, double lq) {
+  return lfact[n] - lfact[k] - lfact[n - k] + k * lp + (n - k) * lq;
+}
 }  // namespace
 
 CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vector<int>& n, const std::vector<int>& cap,
@@ -220,7 +224,7 @@ CensoredFit censored_binomial_fit(const std::vector<int>& count, const std::vect
       const int m = n[b];
       auto lpmf = [&](int k) {
         if (p == 0) return k == 0 ? 0.0 : kNegInf;
-        return lfact[m] - lfact[k] - lfact[m - k] + k * lp + (m - k) * lq;
+        return log_binomial_pmf(lfact, m, k, lp, lq);
       };
       if (count[b] < cap[b]) {
         l += lpmf(count[b]);
@@ -261,9 +265,10 @@ int binomial_quantile(int n, double p, double q) {
   if (q <= 0 || p <= 0) return 0;
   if (p >= 1) return n;
   const std::vector<double> lfact = log_factorials(n);
+  const double lp = std::log(p), lq = std::log1p(-p);
   double cdf = 0;
   for (int k = 0; k < n; ++k) {
-    cdf += std::exp(lfact[n] - lfact[k] - lfact[n - k] + k * std::log(p) + (n - k) * std::log1p(-p));
+    cdf += std::exp(log_binomial_pmf(lfact, n, k, lp, lq));
     if (cdf >= q - 1e-12) return k;
   }
   return n;
