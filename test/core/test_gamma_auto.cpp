@@ -356,10 +356,7 @@ TEST(GammaAuto, FewFalseLabelsTurnPatienceOff) {
 // What a checkpoint keeps: the probe's parameters and the estimate; restored onto the same labels, every cut and
 // the next round come out the same.
 TEST(GammaAuto, StateComesBackExactlyAndBadStateIsRefused) {
-  std::vector<std::vector<LabeledQuery>> batches;
-  Rng rng(4);
-  int64_t id = 0;
-  for (int k = 0; k < 6; ++k) batches.push_back(batch(10, 2, rng, id));
+  const auto batches = batches_of(6, 2, 4);
   HsbcLearner a(kD, auto_settings(4), 9, nullptr);
   for (int k = 0; k < 5; ++k) {
     a.add_batch(batches[k]);
@@ -484,10 +481,7 @@ TEST(GammaAuto, APriorSetsTheFirstCuts) {
 // auto_train estimate: the trainers aim at train_cut, tighter than the filter's cut, so members train longer and
 // meet it; the filter still applies the bound's cut.
 TEST(GammaAuto, TrainingAimsAtTheTrainCut) {
-  std::vector<std::vector<LabeledQuery>> batches;
-  Rng rng(8);
-  int64_t id = 0;
-  for (int k = 0; k < 8; ++k) batches.push_back(batch(10, 0, rng, id));
+  const auto batches = batches_of(8, 0, 8);
   HsbcSettings s = auto_settings();
   s.members = 8;
   s.auto_full_training = 0;
